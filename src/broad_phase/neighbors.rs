@@ -1,0 +1,220 @@
+//! The Verlet neighbour list: a half list of candidate pairs sorted by the
+//! first slot, the per-pair outputs of the contact kernel, the per-pair
+//! tangential history, and the transposed index used to gather forces in a
+//! fixed order (so results do not depend on the thread count).
+
+use super::cells::CellGrid;
+use crate::store::{FREE, GrainStore};
+use bevy_ecs::prelude::*;
+use glam::DVec2;
+
+/// A candidate pair `i < j` and its dashpot coefficient `c = 2ζ√(k_n m_eff)`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Pair {
+    /// First slot (the row).
+    pub i: u32,
+    /// Second slot.
+    pub j: u32,
+    /// Normal dashpot coefficient of this pair.
+    pub damp: f64,
+}
+
+/// What the contact kernel computed for one pair this step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PairForce {
+    /// Force on `i` (the force on `j` is its opposite).
+    pub f: DVec2,
+    /// Torque on `i`.
+    pub ti: f64,
+    /// Torque on `j`.
+    pub tj: f64,
+    /// Overlap δ (> 0 when in contact).
+    pub overlap: f64,
+    /// Normal force magnitude.
+    pub fn_mag: f64,
+    /// 0 open, 1 in contact, 2 sliding at the Coulomb limit.
+    pub state: u8,
+}
+
+/// The neighbour list and everything aligned with it.
+#[derive(Resource, Debug, Default)]
+pub struct NeighborList {
+    /// Skin in d.
+    pub skin: f64,
+    /// Damping prefactor 2ζ√k_n (pair dashpot = this × √m_eff).
+    pub damp_prefactor: f64,
+    /// Carry tangential history across rebuilds (frictional law only).
+    pub keep_history: bool,
+    /// Candidate pairs, sorted by `i`.
+    pub pairs: Vec<Pair>,
+    /// Tangential spring elongation of each pair (frictional law only).
+    pub hist: Vec<DVec2>,
+    /// Kernel outputs per pair.
+    pub out: Vec<PairForce>,
+    /// `row_start[i]..row_start[i+1]` are the pairs whose first slot is `i`.
+    pub row_start: Vec<u32>,
+    /// `rev_start[j]..rev_start[j+1]` index `rev_pair`: the pairs whose second slot is `j`.
+    pub rev_start: Vec<u32>,
+    /// Pair indices grouped by second slot, in increasing order.
+    pub rev_pair: Vec<u32>,
+    /// Positions at the last build.
+    pub x_ref: Vec<DVec2>,
+    /// The cell grid of the last build.
+    pub grid: CellGrid,
+    /// Number of builds so far.
+    pub builds: u64,
+    /// Force a rebuild at the next broad-phase run.
+    pub dirty: bool,
+}
+
+impl NeighborList {
+    /// An empty list that will build on first use.
+    pub fn new(skin: f64, damp_prefactor: f64, keep_history: bool) -> Self {
+        Self {
+            skin,
+            damp_prefactor,
+            keep_history,
+            dirty: true,
+            ..Default::default()
+        }
+    }
+
+    /// Whether some grain moved more than half the skin since the last build.
+    pub fn needs_rebuild(&self, store: &GrainStore) -> bool {
+        if self.dirty || self.x_ref.len() != store.len() {
+            return true;
+        }
+        let lim = 0.25 * self.skin * self.skin;
+        store
+            .pos
+            .iter()
+            .zip(&self.x_ref)
+            .any(|(&p, &r)| store.min_image(p - r).length_squared() > lim)
+    }
+
+    /// Re-sort the store by cell and rebuild the list, carrying history over.
+    pub fn rebuild(&mut self, store: &mut GrainStore) {
+        let n = store.len();
+        let rmax = store.radius.iter().cloned().fold(0.0, f64::max);
+        let reach = 2.0 * rmax + self.skin;
+        self.grid.layout(&store.pos, store.width, reach);
+        let perm = self.grid.sort(&store.pos);
+        store.permute(&perm);
+
+        // old list, in old slots, for the history transfer
+        let old_pairs = std::mem::take(&mut self.pairs);
+        let old_hist = std::mem::take(&mut self.hist);
+        let old_row = std::mem::take(&mut self.row_start);
+
+        let g = &self.grid;
+        self.row_start.clear();
+        self.row_start.reserve(n + 1);
+        self.row_start.push(0);
+        for i in 0..n {
+            let pi = store.pos[i];
+            let ri = store.radius[i];
+            let wall_i = store.body[i] != FREE;
+            let (cx, cz) = g.cell(pi);
+            let (xs, nxs) = g.x_neighbours(cx);
+            let z_lo = cz.saturating_sub(1);
+            let z_hi = (cz + 1).min(g.nz - 1);
+            for czn in z_lo..=z_hi {
+                for &cxn in &xs[..nxs] {
+                    let c = czn * g.nx + cxn;
+                    let (a, b) = (g.start[c] as usize, g.start[c + 1] as usize);
+                    for j in a.max(i + 1)..b {
+                        if wall_i && store.body[j] != FREE {
+                            continue;
+                        }
+                        let d = store.min_image(store.pos[j] - pi);
+                        let cut = ri + store.radius[j] + self.skin;
+                        if d.length_squared() < cut * cut {
+                            let (mi, mj) = (store.mass[i], store.mass[j]);
+                            let meff = match (store.body[i], store.body[j]) {
+                                (FREE, FREE) => mi * mj / (mi + mj),
+                                (FREE, _) => mi,
+                                _ => mj,
+                            };
+                            self.pairs.push(Pair {
+                                i: i as u32,
+                                j: j as u32,
+                                damp: self.damp_prefactor * meff.sqrt(),
+                            });
+                        }
+                    }
+                }
+            }
+            self.row_start.push(self.pairs.len() as u32);
+        }
+
+        let np = self.pairs.len();
+        self.out.clear();
+        self.out.resize(np, PairForce::default());
+        self.hist.clear();
+        if self.keep_history {
+            self.hist.resize(np, DVec2::ZERO);
+            if !old_pairs.is_empty() {
+                for (k, p) in self.pairs.iter().enumerate() {
+                    let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
+                    let (lo, hi, sign) = if oa < ob {
+                        (oa, ob, 1.0)
+                    } else {
+                        (ob, oa, -1.0)
+                    };
+                    let (s, e) = (old_row[lo] as usize, old_row[lo + 1] as usize);
+                    for q in s..e {
+                        if old_pairs[q].j as usize == hi {
+                            self.hist[k] = sign * old_hist[q];
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+
+        // transposed index: pairs grouped by j, increasing pair index
+        self.rev_start.clear();
+        self.rev_start.resize(n + 1, 0);
+        for p in &self.pairs {
+            self.rev_start[p.j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.rev_start[k + 1] += self.rev_start[k];
+        }
+        self.rev_pair.clear();
+        self.rev_pair.resize(np, 0);
+        let mut fill: Vec<u32> = self.rev_start[..n].to_vec();
+        for (k, p) in self.pairs.iter().enumerate() {
+            let f = &mut fill[p.j as usize];
+            self.rev_pair[*f as usize] = k as u32;
+            *f += 1;
+        }
+
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(&store.pos);
+        self.builds += 1;
+        self.dirty = false;
+    }
+
+    /// Number of pairs in contact (overlap > 0), split into free–free and free–wall.
+    pub fn contact_counts(&self, store: &GrainStore) -> (usize, usize) {
+        let (mut ff, mut fw) = (0, 0);
+        for (p, o) in self.pairs.iter().zip(&self.out) {
+            if o.state != 0 {
+                if store.body[p.i as usize] == FREE && store.body[p.j as usize] == FREE {
+                    ff += 1;
+                } else {
+                    fw += 1;
+                }
+            }
+        }
+        (ff, fw)
+    }
+}
+
+/// System of the `Broad` set: rebuild the list when needed.
+pub fn broad_phase_system(mut store: ResMut<GrainStore>, mut list: ResMut<NeighborList>) {
+    if list.needs_rebuild(&store) {
+        list.rebuild(&mut store);
+    }
+}

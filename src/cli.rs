@@ -1,0 +1,262 @@
+//! The command line: `run`, `check` and `bench`. Plugin crates build their
+//! own binary by calling [`main_with`] with their registry, so a new plugin
+//! needs no edit of grains' sources.
+
+use crate::error::GrainsError;
+use crate::plugin::PluginRegistry;
+use crate::scenario::LoadedScenario;
+use crate::sim::{Progress, RunOverrides, SimOptions, Simulation};
+use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "grains", version, about = "2D DEM shear cells of dense granular flow")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scenario (the built-in default when none is given).
+    Run {
+        /// Scenario file (RON).
+        scenario: Option<PathBuf>,
+        /// Run folder (default: runs/<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Measured shear steps (replaces the scenario's `run.strain`).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Measured shear strain (replaces `run.strain`).
+        #[arg(long)]
+        strain: Option<f64>,
+    },
+    /// Validate a scenario and print it resolved, with derived numbers and scheduled systems.
+    Check {
+        /// Scenario file (RON); the built-in default when omitted.
+        scenario: Option<PathBuf>,
+    },
+    /// Time a scenario's shearing steps and print particle-steps per second.
+    Bench {
+        /// Scenario file (RON); the built-in default when omitted.
+        scenario: Option<PathBuf>,
+        /// Timed shear steps.
+        #[arg(long, default_value_t = 20000)]
+        steps: u64,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Steps of shear before timing.
+        #[arg(long, default_value_t = 5000)]
+        warmup: u64,
+    },
+}
+
+fn load(path: &Option<PathBuf>) -> Result<LoadedScenario, GrainsError> {
+    match path {
+        Some(p) => LoadedScenario::from_file(p),
+        None => Ok(LoadedScenario::builtin_default()),
+    }
+}
+
+/// Run the command line with the given extra plugins; returns the exit status
+/// (0 ok, 1 I/O failure, 2 bad input).
+pub fn main_with(registry: PluginRegistry) -> i32 {
+    let cli = Cli::parse();
+    match dispatch(cli, registry) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
+    match cli.cmd {
+        Cmd::Check { scenario } => {
+            let l = load(&scenario)?;
+            let sim = Simulation::new(
+                &l,
+                &SimOptions {
+                    threads: 1,
+                    out_dir: None,
+                    registry,
+                },
+            )?;
+            println!("// {} — valid\n{}", l.origin, l.resolved_ron());
+            let d = &l.derived;
+            println!("\nderived:");
+            println!("  t_c (two mean grains)   = {:.6e}", d.tc);
+            println!("  dt                      = {:.6e} (= {} t_c)", d.dt, l.scenario.time.dt_over_tc);
+            println!("  dt stability limit      = {:.6e} (= {:.4} t_c)", d.dt_limit, d.dt_limit / d.tc);
+            println!("  damping ratio ζ         = {:.6}", d.zeta);
+            let st = sim.store();
+            println!("  grains                  = {} mobile + {} glued in walls", st.n_free, st.len() - st.n_free);
+            println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
+            println!("  prepare steps (max)     = {}", d.prepare_steps_max);
+            println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
+            println!("\nplugins: {}", sim.plugins.join(", "));
+            println!("scheduled systems, in order:");
+            for s in &sim.systems {
+                println!("  {:<12} {:<40} ({})", s.set, s.system, s.plugin);
+            }
+            Ok(())
+        }
+        Cmd::Run {
+            scenario,
+            out,
+            threads,
+            steps,
+            strain,
+        } => {
+            let l = load(&scenario)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
+            let mut sim = Simulation::new(
+                &l,
+                &SimOptions {
+                    threads,
+                    out_dir: Some(out.clone()),
+                    registry,
+                },
+            )?;
+            let stop = Arc::new(AtomicBool::new(false));
+            {
+                let s = stop.clone();
+                let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
+            }
+            eprintln!(
+                "grains: {} ({} grains, dt = {:.3e}, {} threads) -> {}",
+                l.origin,
+                sim.store().n_free,
+                l.derived.dt,
+                sim.threads,
+                out.display()
+            );
+            let mut reporter = Reporter::new();
+            let meta = sim.run(
+                Some(&out),
+                RunOverrides { steps, strain },
+                stop,
+                &mut |p| reporter.update(p),
+            )?;
+            reporter.finish();
+            eprintln!(
+                "grains: {} after {} steps, strain {:.3}, {:.1} s, {:.3e} particle-steps/s; outputs in {}",
+                meta.status,
+                meta.steps,
+                meta.strain,
+                meta.wall_seconds,
+                meta.particle_steps_per_second,
+                out.display()
+            );
+            Ok(())
+        }
+        Cmd::Bench {
+            scenario,
+            steps,
+            threads,
+            warmup,
+        } => {
+            let l = load(&scenario)?;
+            let mut sim = Simulation::new(
+                &l,
+                &SimOptions {
+                    threads,
+                    out_dir: None,
+                    registry,
+                },
+            )?;
+            let stop = AtomicBool::new(false);
+            let prep = sim.prepare(&stop, &mut |_| {});
+            sim.start_shear();
+            sim.steps(warmup);
+            let builds0 = sim.world.resource::<crate::broad_phase::NeighborList>().builds;
+            let t0 = Instant::now();
+            sim.steps(steps);
+            let secs = t0.elapsed().as_secs_f64();
+            let n = sim.store().n_free;
+            let builds = sim.world.resource::<crate::broad_phase::NeighborList>().builds - builds0;
+            println!(
+                "scenario={} n_grains={} threads={} steps={} wall_s={:.3} steps_per_s={:.1} particle_steps_per_s={:.4e} neighbor_builds={} (every {:.1} steps) prepare_steps={}",
+                l.scenario.name,
+                n,
+                sim.threads,
+                steps,
+                secs,
+                steps as f64 / secs,
+                n as f64 * steps as f64 / secs,
+                builds,
+                steps as f64 / builds.max(1) as f64,
+                prep.steps
+            );
+            Ok(())
+        }
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    phase: Option<crate::clock::Phase>,
+    last_line: Instant,
+}
+
+impl Reporter {
+    fn new() -> Self {
+        Self {
+            bar: None,
+            phase: None,
+            last_line: Instant::now(),
+        }
+    }
+    fn update(&mut self, p: Progress) {
+        let tty = std::io::stderr().is_terminal();
+        if self.phase != Some(p.phase) {
+            if let Some(b) = self.bar.take() {
+                b.finish();
+            }
+            self.phase = Some(p.phase);
+            if tty {
+                let b = indicatif::ProgressBar::new(p.total);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{prefix:>8} [{bar:40}] {pos}/{len} steps {msg} eta {eta}",
+                    )
+                    .unwrap()
+                    .progress_chars("=> "),
+                );
+                b.set_prefix(p.phase.name());
+                self.bar = Some(b);
+            } else {
+                eprintln!("[{}] started ({} steps at most)", p.phase.name(), p.total);
+            }
+        }
+        if let Some(b) = &self.bar {
+            b.set_position(p.done);
+            b.set_message(format!("strain {:.3}", p.strain));
+        } else if self.last_line.elapsed().as_secs_f64() > 5.0 {
+            self.last_line = Instant::now();
+            eprintln!(
+                "[{}] {}/{} steps, strain {:.3}",
+                p.phase.name(),
+                p.done,
+                p.total,
+                p.strain
+            );
+        }
+    }
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish();
+        }
+    }
+}

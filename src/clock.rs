@@ -1,0 +1,57 @@
+//! The simulation clock and the phase of the run.
+
+use bevy_ecs::prelude::*;
+use serde::Serialize;
+
+/// Which part of the run is going on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Phase {
+    /// Compression of the loose start under P_w, walls at rest in x.
+    Prepare,
+    /// Shearing before measurement.
+    Warmup,
+    /// Shearing while profiles accumulate.
+    Measure,
+}
+
+impl Phase {
+    /// A lower-case name for outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Prepare => "prepare",
+            Phase::Warmup => "warmup",
+            Phase::Measure => "measure",
+        }
+    }
+}
+
+/// Step counter, time and strain; read by every system that needs them.
+#[derive(Resource, Debug, Clone)]
+pub struct Clock {
+    /// Time step.
+    pub dt: f64,
+    /// Steps done.
+    pub step: u64,
+    /// Time.
+    pub time: f64,
+    /// Current phase.
+    pub phase: Phase,
+    /// Time at which shearing started.
+    pub shear_start: f64,
+    /// Shear strain since shearing started (relative wall displacement / gap).
+    pub strain: f64,
+}
+
+impl Clock {
+    /// A clock at t = 0 in the preparation phase.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            dt,
+            step: 0,
+            time: 0.0,
+            phase: Phase::Prepare,
+            shear_start: 0.0,
+            strain: 0.0,
+        }
+    }
+}

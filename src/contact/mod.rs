@@ -1,0 +1,12 @@
+//! Contact forces: the linear spring-dashpot normal law, the tangential
+//! spring with a Coulomb cap, and the kernel that applies them over the
+//! neighbour list (monomorphised per law: the frictionless kernel contains
+//! no tangential code).
+
+pub mod kernel;
+pub mod normal;
+pub mod params;
+pub mod tangential;
+
+pub use kernel::{contact_system, gather_forces};
+pub use params::ContactParams;

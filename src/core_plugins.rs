@@ -1,0 +1,308 @@
+//! The built-in plugins. Which of them a run gets is decided by its scenario
+//! in [`plugins_for`]: a frictionless scenario gets no tangential code, a
+//! scenario without zones gets no forcing system, an observable not asked
+//! for is never scheduled.
+
+use crate::broad_phase::broad_phase_system;
+use crate::contact::contact_system;
+use crate::error::GrainsError;
+use crate::forcing::{
+    GaussianZone, LinearZone, RectangularZone, UniformZone, ZoneForce, ZoneProfile, zone_system,
+};
+use crate::integrate::{drift_system, kick_system};
+use crate::observe::profiles::profiles_system;
+use crate::observe::timeseries::timeseries_system;
+use crate::observe::{Profiles, TimeSeries};
+use crate::plugin::{SimBuilder, SimPlugin};
+use crate::scenario::{Observable, PressureStep, Profile, Scenario};
+use crate::schedule::StepSet;
+use crate::walls::{ServoTarget, WallBody, servo_system, wall_force_system};
+use bevy_ecs::prelude::*;
+use std::marker::PhantomData;
+
+/// Velocity Verlet (always present).
+pub struct IntegrationPlugin;
+impl SimPlugin for IntegrationPlugin {
+    fn name(&self) -> String {
+        "integration".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::Drift, drift_system);
+        b.add_system(StepSet::Kick, kick_system);
+        Ok(())
+    }
+}
+
+/// Cell list + Verlet list (always present).
+pub struct BroadPhasePlugin;
+impl SimPlugin for BroadPhasePlugin {
+    fn name(&self) -> String {
+        "broad_phase".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::Broad, broad_phase_system);
+        Ok(())
+    }
+}
+
+/// The normal spring-dashpot law alone (μ_p = 0).
+pub struct FrictionlessContactPlugin;
+impl SimPlugin for FrictionlessContactPlugin {
+    fn name(&self) -> String {
+        "contact_frictionless".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::Contacts, contact_system::<false>);
+        Ok(())
+    }
+}
+
+/// The normal law plus the tangential spring with Coulomb cap and its history.
+pub struct FrictionalContactPlugin;
+impl SimPlugin for FrictionalContactPlugin {
+    fn name(&self) -> String {
+        "contact_frictional".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.world
+            .resource_mut::<crate::broad_phase::NeighborList>()
+            .keep_history = true;
+        b.add_system(StepSet::Contacts, contact_system::<true>);
+        Ok(())
+    }
+}
+
+/// Rigid walls: the force sums on their grains.
+pub struct WallsPlugin;
+impl SimPlugin for WallsPlugin {
+    fn name(&self) -> String {
+        "walls".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::WallControl, wall_force_system);
+        Ok(())
+    }
+}
+
+/// The pressure servo on the top wall.
+pub struct ServoPlugin;
+impl SimPlugin for ServoPlugin {
+    fn name(&self) -> String {
+        "wall_servo".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let w = &b.scenario.walls;
+        let mass: f64 = {
+            let st = b.world.resource::<crate::store::GrainStore>();
+            st.wall_slots[1].iter().map(|&k| st.mass[k as usize]).sum()
+        };
+        let dt = b.world.resource::<crate::clock::Clock>().dt;
+        b.insert_resource(ServoTarget {
+            pressure: w.pressure,
+            mode: crate::walls::ServoMode::Piston { mass },
+            dt,
+            sigma_sum: 0.0,
+            sigma_samples: 0,
+        });
+        b.add_system(StepSet::WallControl, servo_system);
+        Ok(())
+    }
+}
+
+/// Steps of P_w at given strains.
+pub struct PressureStepsPlugin(pub Vec<PressureStep>);
+
+/// The pending pressure steps, sorted by strain.
+#[derive(Resource, Debug, Clone)]
+pub struct PressureSchedule(pub Vec<PressureStep>);
+
+fn pressure_steps_system(
+    mut sched: ResMut<PressureSchedule>,
+    mut target: ResMut<ServoTarget>,
+    clock: Res<crate::clock::Clock>,
+) {
+    if clock.phase == crate::clock::Phase::Prepare {
+        return;
+    }
+    while let Some(s) = sched.0.first() {
+        if clock.strain >= s.at_strain {
+            target.pressure = s.pressure;
+            sched.0.remove(0);
+        } else {
+            break;
+        }
+    }
+}
+
+impl SimPlugin for PressureStepsPlugin {
+    fn name(&self) -> String {
+        "pressure_steps".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let mut v = self.0.clone();
+        v.sort_by(|a, c| a.at_strain.total_cmp(&c.at_strain));
+        b.insert_resource(PressureSchedule(v));
+        b.add_system(StepSet::WallControl, pressure_steps_system);
+        Ok(())
+    }
+}
+
+/// Body-force zones of one profile kind `K`.
+pub struct ZonePlugin<K>(PhantomData<K>);
+impl<K> Default for ZonePlugin<K> {
+    fn default() -> Self {
+        Self(PhantomData)
+    }
+}
+impl<K: ZoneProfile> SimPlugin for ZonePlugin<K> {
+    fn name(&self) -> String {
+        let n = std::any::type_name::<K>();
+        format!("zones<{}>", n.rsplit("::").next().unwrap_or(n))
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::BodyForces, zone_system::<K>);
+        Ok(())
+    }
+}
+
+/// Spawn the zone entities of a scenario.
+pub fn spawn_zones(world: &mut World, s: &Scenario) {
+    for f in &s.forcing {
+        for z in f.zones() {
+            let base = ZoneForce {
+                name: z.name.clone(),
+                direction: z.direction,
+                amplitude: z.amplitude,
+                scale: z.scale,
+                anchor: z.anchor,
+                offset: z.offset,
+                applied: Default::default(),
+            };
+            match z.profile {
+                Profile::Gaussian { sigma } => {
+                    world.spawn((base, GaussianZone { sigma }));
+                }
+                Profile::Rectangular { width } => {
+                    world.spawn((base, RectangularZone { width }));
+                }
+                Profile::Uniform => {
+                    world.spawn((base, UniformZone));
+                }
+                Profile::Linear { length, half_width } => {
+                    world.spawn((base, LinearZone { length, half_width }));
+                }
+            }
+        }
+    }
+}
+
+/// The time-series observable.
+pub struct TimeSeriesPlugin(pub u64);
+impl SimPlugin for TimeSeriesPlugin {
+    fn name(&self) -> String {
+        "timeseries".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let ts = TimeSeries::new(self.0, b.out_dir.as_deref()).map_err(|e| GrainsError::Io {
+            message: format!("cannot create timeseries.csv: {e}"),
+            path: format!("{:?}", b.out_dir),
+        })?;
+        b.insert_resource(ts);
+        b.add_system(StepSet::Observe, timeseries_system);
+        Ok(())
+    }
+}
+
+/// The profile observable.
+pub struct ProfilesPlugin(pub u64, pub f64);
+impl SimPlugin for ProfilesPlugin {
+    fn name(&self) -> String {
+        "profiles".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let p = Profiles::new(self.0, self.1, b.out_dir.as_deref());
+        b.insert_resource(p);
+        b.add_system(StepSet::Observe, profiles_system);
+        Ok(())
+    }
+}
+
+/// The built-in plugins a scenario calls for, in build order.
+pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
+    let mut v: Vec<Box<dyn SimPlugin>> = vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
+    if s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0 {
+        v.push(Box::new(FrictionalContactPlugin));
+    } else {
+        v.push(Box::new(FrictionlessContactPlugin));
+    }
+    let zones: Vec<_> = s.forcing.iter().flat_map(|f| f.zones()).collect();
+    let has = |p: fn(&Profile) -> bool| zones.iter().any(|z| p(&z.profile));
+    if has(|p| matches!(p, Profile::Gaussian { .. })) {
+        v.push(Box::new(ZonePlugin::<GaussianZone>::default()));
+    }
+    if has(|p| matches!(p, Profile::Rectangular { .. })) {
+        v.push(Box::new(ZonePlugin::<RectangularZone>::default()));
+    }
+    if has(|p| matches!(p, Profile::Uniform)) {
+        v.push(Box::new(ZonePlugin::<UniformZone>::default()));
+    }
+    if has(|p| matches!(p, Profile::Linear { .. })) {
+        v.push(Box::new(ZonePlugin::<LinearZone>::default()));
+    }
+    if walls {
+        v.push(Box::new(WallsPlugin));
+        v.push(Box::new(ServoPlugin));
+        if !s.walls.pressure_steps.is_empty() {
+            v.push(Box::new(PressureStepsPlugin(s.walls.pressure_steps.clone())));
+        }
+    }
+    for o in &s.observables {
+        match o {
+            Observable::TimeSeries(t) => v.push(Box::new(TimeSeriesPlugin(t.every))),
+            Observable::Profiles(p) => v.push(Box::new(ProfilesPlugin(p.every, p.bin_width))),
+        }
+    }
+    v
+}
+
+/// Marker on wall entities' grains and walls, for queries that need structure.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Grain {
+    /// Stable id (index into `GrainStore::slot_of`).
+    pub id: u32,
+}
+
+/// Marks a grain glued to a wall.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Glued {
+    /// The wall entity it belongs to.
+    pub wall: Entity,
+}
+
+/// Spawn the wall entities.
+pub fn spawn_walls(world: &mut World, z: [f64; 2]) -> [Entity; 2] {
+    let b = world
+        .spawn(WallBody {
+            bottom: true,
+            z: z[0],
+            x_shift: 0.0,
+            vx: 0.0,
+            vz: 0.0,
+            force: Default::default(),
+        })
+        .id();
+    let t = world
+        .spawn((
+            WallBody {
+                bottom: false,
+                z: z[1],
+                x_shift: 0.0,
+                vx: 0.0,
+                vz: 0.0,
+                force: Default::default(),
+            },
+            crate::walls::Servo,
+        ))
+        .id();
+    [b, t]
+}

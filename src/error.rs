@@ -1,0 +1,128 @@
+//! Errors with the field and file position they concern, and the exit status
+//! the command line maps them to.
+
+use std::fmt;
+
+/// A line/column position in a scenario file (1-based); `None` when the field
+/// is absent and its default was used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Position {
+    /// 1-based line, if the field appears in the file.
+    pub line: Option<usize>,
+    /// 1-based column.
+    pub col: Option<usize>,
+}
+
+impl fmt::Display for Position {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.line, self.col) {
+            (Some(l), Some(c)) => write!(f, "{l}:{c}"),
+            _ => write!(f, "(default)"),
+        }
+    }
+}
+
+/// Every error grains reports to a user.
+#[derive(Debug, Clone)]
+pub enum GrainsError {
+    /// RON that does not parse or does not match the format (unknown field, wrong type).
+    Syntax {
+        /// The file.
+        origin: String,
+        /// Where the parser stopped.
+        position: Position,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value that parses but is physically or geometrically invalid.
+    Invalid {
+        /// The file.
+        origin: String,
+        /// Dotted path of the offending field, e.g. `contact.restitution`.
+        field: String,
+        /// Where the field is in the file.
+        position: Position,
+        /// What is wrong and what would be accepted.
+        message: String,
+    },
+    /// A file that cannot be read or written.
+    Io {
+        /// What failed.
+        message: String,
+        /// The path concerned.
+        path: String,
+    },
+    /// A plugin named by the scenario that this binary does not have.
+    UnknownPlugin {
+        /// The file.
+        origin: String,
+        /// The plugin name.
+        name: String,
+        /// The plugins this binary knows.
+        known: Vec<String>,
+    },
+}
+
+impl GrainsError {
+    /// Convert a RON parse error into a positioned syntax error.
+    pub fn from_ron(e: ron::error::SpannedError, origin: &str) -> Self {
+        GrainsError::Syntax {
+            origin: origin.to_string(),
+            position: Position {
+                line: Some(e.span.start.line),
+                col: Some(e.span.start.col),
+            },
+            message: e.code.to_string(),
+        }
+    }
+
+    /// The process exit status for this error: 2 for bad input, 1 for I/O.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            GrainsError::Io { .. } => 1,
+            _ => 2,
+        }
+    }
+
+    /// The field path, for invalid-value errors.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            GrainsError::Invalid { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for GrainsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GrainsError::Syntax {
+                origin,
+                position,
+                message,
+            } => write!(f, "{origin}:{position}: syntax error: {message}"),
+            GrainsError::Invalid {
+                origin,
+                field,
+                position,
+                message,
+            } => write!(f, "{origin}:{position}: field `{field}`: {message}"),
+            GrainsError::Io { message, path } => write!(f, "{path}: {message}"),
+            GrainsError::UnknownPlugin {
+                origin,
+                name,
+                known,
+            } => write!(
+                f,
+                "{origin}: field `plugins`: unknown plugin `{name}` (this binary has: {})",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            ),
+        }
+    }
+}
+
+impl std::error::Error for GrainsError {}

@@ -1,0 +1,89 @@
+//! Velocity Verlet for translation and rotation, split around the force
+//! evaluation: `drift_system` closes nothing and opens the step (half kick,
+//! drift, velocity prediction), `kick_system` closes it (second half kick).
+//!
+//! The dashpot and the tangential spring need velocities at the time of the
+//! force evaluation; they read the prediction `v(t+dt) ≈ v(t+dt/2) + a(t) dt/2`
+//! (the λ = 1/2 modified Verlet of Groot & Warren), so that the realised
+//! restitution does not lag by half a step.
+
+use crate::clock::Clock;
+use crate::store::{BOTTOM, FREE, GrainStore};
+use crate::walls::WallBody;
+use bevy_ecs::prelude::*;
+use glam::DVec2;
+
+/// Open a step: half kick, drift, predicted velocities; walls move rigidly.
+pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
+    let h = 0.5 * dt;
+    let w = st.width;
+    for k in 0..st.len() {
+        if st.body[k] == FREE {
+            let a = st.force[k] * st.inv_mass[k];
+            let v = st.vel[k] + a * h;
+            let mut p = st.pos[k] + v * dt;
+            if p.x < 0.0 || p.x >= w {
+                p.x = p.x.rem_euclid(w);
+            }
+            st.pos[k] = p;
+            st.vel[k] = v;
+            st.vel_pred[k] = v + a * h;
+            let al = st.torque[k] * st.inv_inertia[k];
+            let om = st.omega[k] + al * h;
+            st.angle[k] += om * dt;
+            st.omega[k] = om;
+            st.omega_pred[k] = om + al * h;
+        } else {
+            for &(side, origin, vel) in walls {
+                if side == st.body[k] {
+                    let mut p = origin + st.wall_rel[k];
+                    p.x = p.x.rem_euclid(w);
+                    st.pos[k] = p;
+                    st.vel[k] = vel;
+                    st.vel_pred[k] = vel;
+                }
+            }
+        }
+    }
+}
+
+/// Close a step: second half kick of the free grains.
+pub fn kick(st: &mut GrainStore, dt: f64) {
+    let h = 0.5 * dt;
+    for k in 0..st.len() {
+        if st.body[k] == FREE {
+            st.vel[k] += st.force[k] * st.inv_mass[k] * h;
+            st.omega[k] += st.torque[k] * st.inv_inertia[k] * h;
+        }
+    }
+}
+
+/// System opening the step (set `Drift`).
+pub fn drift_system(
+    mut store: ResMut<GrainStore>,
+    mut walls: Query<&mut WallBody>,
+    clock: Res<Clock>,
+) {
+    let dt = clock.dt;
+    let mut w = [(0u8, DVec2::ZERO, DVec2::ZERO); 2];
+    let mut n = 0;
+    for mut wall in &mut walls {
+        wall.z += wall.vz * dt;
+        wall.x_shift += wall.vx * dt;
+        let side = if wall.bottom { BOTTOM } else { crate::store::TOP };
+        w[n] = (
+            side,
+            DVec2::new(wall.x_shift, wall.z),
+            DVec2::new(wall.vx, wall.vz),
+        );
+        n += 1;
+    }
+    drift(&mut store, &w[..n], dt);
+}
+
+/// System closing the step (set `Kick`) and advancing the clock.
+pub fn kick_system(mut store: ResMut<GrainStore>, mut clock: ResMut<Clock>) {
+    kick(&mut store, clock.dt);
+    clock.step += 1;
+    clock.time += clock.dt;
+}

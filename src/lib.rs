@@ -1,0 +1,34 @@
+//! grains: a 2D discrete-element simulator for dense granular shear flows.
+//!
+//! The data path reads one way: a RON [`scenario`] is parsed and validated,
+//! [`sim::Simulation::new`] builds an ECS world and a step schedule holding
+//! only the [`plugin`]s the scenario calls for, each step runs the sets of
+//! [`schedule::StepSet`] in order, and observables write the run folder as
+//! they go.
+//!
+//! Units: mean diameter d = 1, density ρ = 1, wall pressure P_w = 1; time in
+//! d√(ρ/P), stiffness as k_n/P.
+
+pub mod broad_phase;
+pub mod cli;
+pub mod clock;
+pub mod contact;
+pub mod core_plugins;
+pub mod error;
+pub mod forcing;
+pub mod integrate;
+pub mod observe;
+pub mod output;
+pub mod plugin;
+pub mod prepare;
+pub mod scenario;
+pub mod schedule;
+pub mod sim;
+pub mod store;
+pub mod walls;
+
+pub use error::GrainsError;
+pub use plugin::{PluginRegistry, SimBuilder, SimPlugin};
+pub use scenario::{LoadedScenario, Scenario};
+pub use sim::{SimOptions, Simulation};
+pub use store::{GrainInit, GrainStore};

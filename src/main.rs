@@ -1,0 +1,4 @@
+//! The `grains` command line.
+fn main() {
+    std::process::exit(grains::cli::main_with(grains::PluginRegistry::new()));
+}

@@ -1,0 +1,146 @@
+//! Time series of the wall gap, wall stresses, kinetic energy and mean
+//! contact number, one CSV row per sample, flushed as written.
+
+use crate::broad_phase::NeighborList;
+use crate::clock::Clock;
+use crate::output::CsvFile;
+use crate::store::GrainStore;
+use crate::walls::{ServoTarget, WallBody, wall_normal_stress, wall_shear_stress};
+use bevy_ecs::prelude::*;
+
+/// One sample of the time series.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TimeRow {
+    /// Step.
+    pub step: u64,
+    /// Time.
+    pub time: f64,
+    /// Phase (0 prepare, 1 warm-up, 2 measure).
+    pub phase: u8,
+    /// Shear strain since shearing started.
+    pub strain: f64,
+    /// Gap z_top − z_bottom between the wall grain centre lines.
+    pub gap: f64,
+    /// Normal stress on the top wall.
+    pub sigma_top: f64,
+    /// Shear stress on the top wall.
+    pub tau_top: f64,
+    /// Normal stress on the bottom wall.
+    pub sigma_bottom: f64,
+    /// Shear stress on the bottom wall.
+    pub tau_bottom: f64,
+    /// Imposed P_w.
+    pub pressure: f64,
+    /// Translational kinetic energy of the free grains.
+    pub ke_trans: f64,
+    /// Rotational kinetic energy.
+    pub ke_rot: f64,
+    /// Mean contact number per free grain (free–free contacts count twice).
+    pub z_mean: f64,
+    /// Neighbour-list builds so far.
+    pub builds: u64,
+}
+
+/// The time-series observable.
+#[derive(Resource)]
+pub struct TimeSeries {
+    /// Sampling interval in steps.
+    pub every: u64,
+    /// Every sample so far.
+    pub rows: Vec<TimeRow>,
+    file: Option<CsvFile>,
+}
+
+const HEADER: &str = "step,time,phase,strain,gap,sigma_top,tau_top,sigma_bottom,tau_bottom,pressure,ke_trans,ke_rot,z_mean,builds";
+const UNITS: &str = "# units: d, d*sqrt(rho/P), -, -, d, P, P, P, P, P, P*d^2, P*d^2, contacts/grain, -";
+
+impl TimeSeries {
+    /// A time series sampled every `every` steps, written to `timeseries.csv` in `dir`.
+    pub fn new(every: u64, dir: Option<&std::path::Path>) -> std::io::Result<Self> {
+        let file = match dir {
+            Some(d) => Some(CsvFile::create(&d.join("timeseries.csv"), UNITS, HEADER)?),
+            None => None,
+        };
+        Ok(Self {
+            every,
+            rows: Vec::new(),
+            file,
+        })
+    }
+
+    /// Rows of one phase.
+    pub fn phase_rows(&self, phase: u8) -> impl Iterator<Item = &TimeRow> {
+        self.rows.iter().filter(move |r| r.phase == phase)
+    }
+}
+
+/// Mean contact number per free grain.
+pub fn mean_contact_number(store: &GrainStore, list: &NeighborList) -> f64 {
+    let (ff, fw) = list.contact_counts(store);
+    if store.n_free == 0 {
+        0.0
+    } else {
+        (2 * ff + fw) as f64 / store.n_free as f64
+    }
+}
+
+/// Sample the time series (set `Observe`).
+pub fn timeseries_system(
+    mut ts: ResMut<TimeSeries>,
+    store: Res<GrainStore>,
+    list: Res<NeighborList>,
+    clock: Res<Clock>,
+    target: Option<Res<ServoTarget>>,
+    walls: Query<&WallBody>,
+) {
+    if clock.step % ts.every != 0 {
+        return;
+    }
+    let mut row = TimeRow {
+        step: clock.step,
+        time: clock.time,
+        phase: clock.phase as u8,
+        strain: clock.strain,
+        pressure: target.map(|t| t.pressure).unwrap_or(0.0),
+        builds: list.builds,
+        ..Default::default()
+    };
+    let (mut zb, mut zt) = (0.0, 0.0);
+    for w in &walls {
+        if w.bottom {
+            zb = w.z;
+            row.sigma_bottom = wall_normal_stress(w, store.width);
+            row.tau_bottom = wall_shear_stress(w, store.width);
+        } else {
+            zt = w.z;
+            row.sigma_top = wall_normal_stress(w, store.width);
+            row.tau_top = wall_shear_stress(w, store.width);
+        }
+    }
+    row.gap = zt - zb;
+    let (et, er) = store.kinetic_energy();
+    row.ke_trans = et;
+    row.ke_rot = er;
+    row.z_mean = mean_contact_number(&store, &list);
+    if let Some(f) = ts.file.as_mut() {
+        let line = format!(
+            "{},{:.10e},{},{:.8e},{:.10e},{:.8e},{:.8e},{:.8e},{:.8e},{:.6e},{:.8e},{:.8e},{:.6},{}",
+            row.step,
+            row.time,
+            clock.phase.name(),
+            row.strain,
+            row.gap,
+            row.sigma_top,
+            row.tau_top,
+            row.sigma_bottom,
+            row.tau_bottom,
+            row.pressure,
+            row.ke_trans,
+            row.ke_rot,
+            row.z_mean,
+            row.builds
+        );
+        f.line(&line);
+    }
+    ts.rows.push(row);
+}

@@ -1,0 +1,96 @@
+//! The seeded loose start: rough walls of glued grains and a jittered hexagonal
+//! lattice of polydisperse disks between them, without overlaps.
+
+use crate::scenario::Scenario;
+use crate::store::{BOTTOM, FREE, GrainInit, TOP};
+use glam::DVec2;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+
+/// The grains of a shear cell and the z of its two walls.
+pub struct Packing {
+    /// Every disk, wall grains included.
+    pub grains: Vec<GrainInit>,
+    /// z of the bottom and top wall centre lines.
+    pub wall_z: [f64; 2],
+}
+
+/// Build the loose random start of a shear cell from the scenario's seed.
+pub fn shear_cell(s: &Scenario) -> Packing {
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let g = &s.grains;
+    let p = g.polydispersity;
+    let diameter = |rng: &mut ChaCha8Rng| g.diameter * (1.0 - p + 2.0 * p * rng.random::<f64>());
+    let mass = |d: f64| g.density * PI * d * d / 4.0;
+    let width = s.cell.width;
+    let d_max = g.diameter * (1.0 + p);
+
+    let mut grains = Vec::new();
+    // one wall row: diameters drawn until they span the width, then spaced to fit exactly
+    let wall_row = |rng: &mut ChaCha8Rng, body: u8, z: f64, grains: &mut Vec<GrainInit>| {
+        let mut ds = Vec::new();
+        let mut sum = 0.0;
+        while sum < width {
+            let d = diameter(rng);
+            sum += d;
+            ds.push(d);
+        }
+        let scale = width / sum;
+        let mut x = 0.0;
+        for d in ds {
+            grains.push(GrainInit {
+                pos: DVec2::new((x + 0.5 * d) * scale, z),
+                vel: DVec2::ZERO,
+                omega: 0.0,
+                radius: 0.5 * d,
+                mass: mass(d),
+                body,
+            });
+            x += d;
+        }
+    };
+    wall_row(&mut rng, BOTTOM, 0.0, &mut grains);
+
+    // jittered hexagonal lattice: nearest-neighbour pitch a ≥ d_max, each
+    // grain displaced inside a disc of radius (a − d)/2, so nothing overlaps
+    let mean_d2 = g.diameter * g.diameter * (1.0 + p * p / 3.0);
+    let a0 = (PI * mean_d2 / (2.0 * 3f64.sqrt() * s.cell.initial_packing_fraction)).sqrt();
+    let ncol = ((width / a0).floor() as usize).max(1);
+    let a = width / ncol as f64;
+    let a = if a < d_max { width / ((width / d_max).floor().max(1.0)) } else { a };
+    let ncol = (width / a).round() as usize;
+    let h = a * 3f64.sqrt() / 2.0;
+    let nrow = g.count.div_ceil(ncol);
+    let mut sites: Vec<usize> = (0..nrow * ncol).collect();
+    // Fisher–Yates with the run's generator
+    for k in (1..sites.len()).rev() {
+        let j = rng.random_range(0..=k);
+        sites.swap(k, j);
+    }
+    let z0 = 0.5 * d_max + 0.5 * a;
+    for &site in &sites[..g.count] {
+        let (r, c) = (site / ncol, site % ncol);
+        let d = diameter(&mut rng);
+        let rad = 0.5 * (a - d).max(0.0) * rng.random::<f64>().sqrt();
+        let ang = 2.0 * PI * rng.random::<f64>();
+        let shift = if r % 2 == 1 { 0.5 * a } else { 0.0 };
+        grains.push(GrainInit {
+            pos: DVec2::new(
+                (c as f64 + 0.5) * a + shift + rad * ang.cos(),
+                z0 + r as f64 * h + rad * ang.sin(),
+            ),
+            vel: DVec2::ZERO,
+            omega: 0.0,
+            radius: 0.5 * d,
+            mass: mass(d),
+            body: FREE,
+        });
+    }
+    let z_top = z0 + (nrow - 1) as f64 * h + 0.5 * a + 0.5 * d_max;
+    wall_row(&mut rng, TOP, z_top, &mut grains);
+    Packing {
+        grains,
+        wall_z: [0.0, z_top],
+    }
+}

@@ -1,0 +1,439 @@
+//! The serde types of a scenario. Every field has a default, so a scenario
+//! file only states what differs from the paper's frictional shear cell.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole experiment: the cell, its grains and contacts, how it is driven,
+/// how long it runs and what is measured.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// A short name, written into the run metadata.
+    pub name: String,
+    /// Seed of the random generator: it fixes the packing and hence the whole run.
+    pub seed: u64,
+    /// The mobile grains.
+    pub grains: GrainsSpec,
+    /// The periodic cell.
+    pub cell: CellSpec,
+    /// The contact law.
+    pub contact: ContactSpec,
+    /// The two rough walls and the pressure servo.
+    pub walls: WallsSpec,
+    /// Time stepping and neighbour list.
+    pub time: TimeSpec,
+    /// Preparation, warm-up and measurement lengths.
+    pub run: RunSpec,
+    /// Body-force zones (the paper's buffer layers, the micro-rheometer, or any zone).
+    pub forcing: Vec<Forcing>,
+    /// What to measure.
+    pub observables: Vec<Observable>,
+    /// Extra plugins by name, each with its own parameters.
+    pub plugins: Vec<PluginSpec>,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "shear_cell".into(),
+            seed: 1,
+            grains: GrainsSpec::default(),
+            cell: CellSpec::default(),
+            contact: ContactSpec::default(),
+            walls: WallsSpec::default(),
+            time: TimeSpec::default(),
+            run: RunSpec::default(),
+            forcing: Vec::new(),
+            observables: vec![
+                Observable::TimeSeries(TimeSeriesSpec::default()),
+                Observable::Profiles(ProfilesSpec::default()),
+            ],
+            plugins: Vec::new(),
+        }
+    }
+}
+
+/// The mobile grains: how many and their size distribution.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct GrainsSpec {
+    /// Number of mobile grains.
+    pub count: usize,
+    /// Mean diameter (the length unit: keep it 1 unless you know why not).
+    pub diameter: f64,
+    /// Diameters are uniform in [(1−p) d, (1+p) d].
+    pub polydispersity: f64,
+    /// 2D density (mass per area), the mass unit.
+    pub density: f64,
+}
+
+impl Default for GrainsSpec {
+    fn default() -> Self {
+        Self {
+            count: 2000,
+            diameter: 1.0,
+            polydispersity: 0.2,
+            density: 1.0,
+        }
+    }
+}
+
+/// The periodic cell.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct CellSpec {
+    /// Period along x, in d.
+    pub width: f64,
+    /// Packing fraction of the loose random start before compression.
+    pub initial_packing_fraction: f64,
+}
+
+impl Default for CellSpec {
+    fn default() -> Self {
+        Self {
+            width: 40.0,
+            initial_packing_fraction: 0.6,
+        }
+    }
+}
+
+/// The viscoelastic contact law with optional Coulomb friction.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactSpec {
+    /// Normal stiffness k_n / P_w (dimensionless in 2D).
+    pub stiffness: f64,
+    /// k_t / k_n.
+    pub tangential_ratio: f64,
+    /// Coulomb coefficient μ_p; 0 selects the frictionless law (no tangential code runs).
+    pub friction: f64,
+    /// Normal restitution coefficient, realised exactly for every pair (the
+    /// dashpot is calibrated for the no-tension cut-off).
+    pub restitution: f64,
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        Self {
+            stiffness: 1.0e4,
+            tangential_ratio: 0.5,
+            friction: 0.4,
+            restitution: 0.1,
+        }
+    }
+}
+
+/// The two rough walls made of glued grains.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct WallsSpec {
+    /// Wall speed V: the top wall moves at +V, the bottom at −V along x.
+    pub speed: f64,
+    /// Imposed normal stress P_w on the top wall (the stress unit).
+    pub pressure: f64,
+    /// Damping of the shear-phase servo, β: the top wall moves at
+    /// v_z = (σ_zz − P_w)/c with c = β · 2√(k_n m̄)/d, the critical damping of
+    /// one wall–grain contact per grain diameter of wall. Scales with k_n, so
+    /// that the gap relaxes in about β · 2 n √(m̄/k_n) for n layers.
+    pub servo_damping: f64,
+    /// Changes of P_w during the run (after preparation).
+    pub pressure_steps: Vec<PressureStep>,
+}
+
+impl Default for WallsSpec {
+    fn default() -> Self {
+        Self {
+            speed: 0.5,
+            pressure: 1.0,
+            servo_damping: 0.1,
+            pressure_steps: Vec::new(),
+        }
+    }
+}
+
+/// A step change of the imposed pressure.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PressureStep {
+    /// Shear strain (from the start of shearing) at which P_w changes.
+    pub at_strain: f64,
+    /// The new P_w.
+    pub pressure: f64,
+}
+
+/// Time step and neighbour list settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeSpec {
+    /// dt / t_c, where t_c is the binary contact time of two mean grains.
+    pub dt_over_tc: f64,
+    /// Verlet neighbour-list skin, in d.
+    pub skin: f64,
+    /// Accept a time step above the integrator's stability limit.
+    pub allow_unstable: bool,
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        Self {
+            dt_over_tc: 0.02,
+            skin: 0.2,
+            allow_unstable: false,
+        }
+    }
+}
+
+/// Lengths of the three phases of a run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSpec {
+    /// Longest compression time before shearing starts, in time units.
+    pub max_prepare_time: f64,
+    /// The gap counts as steady when it changes by less than this (relative)
+    /// over one time unit and the mean wall stress is within 5 % of P_w.
+    pub prepare_tolerance: f64,
+    /// Shear strain before measuring (profiles are not accumulated during it).
+    pub warmup_strain: f64,
+    /// Shear strain measured after the warm-up.
+    pub strain: f64,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self {
+            max_prepare_time: 100.0,
+            prepare_tolerance: 1.0e-3,
+            warmup_strain: 0.3,
+            strain: 1.0,
+        }
+    }
+}
+
+/// Direction of a body force.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Axis {
+    /// Along the walls (the flow direction).
+    X,
+    /// Across the gap.
+    Z,
+}
+
+/// What a zone's z coordinate is measured from.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Anchor {
+    /// The instantaneous centre of the cell, (z_top + z_bottom)/2.
+    Center,
+    /// The centre line of the top wall's grains.
+    TopWall,
+    /// The centre line of the bottom wall's grains.
+    BottomWall,
+}
+
+/// How the force of a zone scales with the grain.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Scale {
+    /// f = amplitude · m_i · profile (gravity-like, as in the paper).
+    PerMass,
+    /// f = amplitude · profile, the same for every grain.
+    PerGrain,
+}
+
+/// The z profile of a zone, in the coordinate u = z − z_anchor − offset.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum Profile {
+    /// exp(−u²/2σ²), evaluated out to |u| < 8σ (beyond, below 1.3e-14).
+    Gaussian {
+        /// Width σ.
+        sigma: f64,
+    },
+    /// 1 for |u| < w/2, else 0 (the paper's Π).
+    Rectangular {
+        /// Width w.
+        width: f64,
+    },
+    /// 1 everywhere.
+    Uniform,
+    /// u / length for |u| < half_width, else 0.
+    Linear {
+        /// The scale of u.
+        length: f64,
+        /// Half width of the band where it acts.
+        half_width: f64,
+    },
+}
+
+/// One zone of body force: profile × direction × amplitude, placed relative to an anchor.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Zone {
+    /// A name for outputs.
+    #[serde(default)]
+    pub name: String,
+    /// The direction of the force.
+    pub direction: Axis,
+    /// Signed amplitude (f̂ of the paper for `PerMass`).
+    pub amplitude: f64,
+    /// Per mass (gravity-like) or per grain.
+    #[serde(default = "per_mass")]
+    pub scale: Scale,
+    /// What z is measured from.
+    pub anchor: Anchor,
+    /// Offset of the profile's centre from the anchor, in d.
+    #[serde(default)]
+    pub offset: f64,
+    /// The z profile.
+    pub profile: Profile,
+}
+
+fn per_mass() -> Scale {
+    Scale::PerMass
+}
+
+/// A forcing entry: the paper's two set-ups by name, or a generic zone.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub enum Forcing {
+    /// The gravity-like Gaussian buffers of the supplement: f_z = f̂ m [−G(z−H+H_g/2) + G(z+H−H_g/2)].
+    BufferLayers {
+        /// f̂_z.
+        amplitude: f64,
+        /// H_g (default 5 d).
+        #[serde(default = "five")]
+        thickness: f64,
+        /// σ (default d).
+        #[serde(default = "one")]
+        sigma: f64,
+    },
+    /// The micro-rheometer: f_x = f̂ m [−Π((z−H_m)/w) + Π((z+H_m)/w)].
+    MicroRheometer {
+        /// f̂_x.
+        amplitude: f64,
+        /// H_m.
+        half_height: f64,
+        /// w (default d).
+        #[serde(default = "one")]
+        width: f64,
+    },
+    /// Any zone.
+    Zone(Zone),
+}
+
+fn five() -> f64 {
+    5.0
+}
+fn one() -> f64 {
+    1.0
+}
+
+impl Forcing {
+    /// The generic zones this entry stands for.
+    pub fn zones(&self) -> Vec<Zone> {
+        match *self {
+            Forcing::BufferLayers {
+                amplitude,
+                thickness,
+                sigma,
+            } => vec![
+                Zone {
+                    name: "buffer_top".into(),
+                    direction: Axis::Z,
+                    amplitude: -amplitude,
+                    scale: Scale::PerMass,
+                    anchor: Anchor::TopWall,
+                    offset: -0.5 * thickness,
+                    profile: Profile::Gaussian { sigma },
+                },
+                Zone {
+                    name: "buffer_bottom".into(),
+                    direction: Axis::Z,
+                    amplitude,
+                    scale: Scale::PerMass,
+                    anchor: Anchor::BottomWall,
+                    offset: 0.5 * thickness,
+                    profile: Profile::Gaussian { sigma },
+                },
+            ],
+            Forcing::MicroRheometer {
+                amplitude,
+                half_height,
+                width,
+            } => vec![
+                Zone {
+                    name: "mr_top".into(),
+                    direction: Axis::X,
+                    amplitude: -amplitude,
+                    scale: Scale::PerMass,
+                    anchor: Anchor::Center,
+                    offset: half_height,
+                    profile: Profile::Rectangular { width },
+                },
+                Zone {
+                    name: "mr_bottom".into(),
+                    direction: Axis::X,
+                    amplitude,
+                    scale: Scale::PerMass,
+                    anchor: Anchor::Center,
+                    offset: -half_height,
+                    profile: Profile::Rectangular { width },
+                },
+            ],
+            Forcing::Zone(ref z) => vec![z.clone()],
+        }
+    }
+}
+
+/// An observable to compute, with its sampling interval.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub enum Observable {
+    /// Wall gap, wall stresses, kinetic energy and mean contact number over time.
+    TimeSeries(TimeSeriesSpec),
+    /// Time-averaged u(z) and φ(z) across the gap during the measurement.
+    Profiles(ProfilesSpec),
+}
+
+/// Settings of the time series.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeSeriesSpec {
+    /// Sample every this many steps.
+    pub every: u64,
+}
+
+impl Default for TimeSeriesSpec {
+    fn default() -> Self {
+        Self { every: 200 }
+    }
+}
+
+/// Settings of the profiles.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProfilesSpec {
+    /// Sample every this many steps.
+    pub every: u64,
+    /// Bin width in z, in d.
+    pub bin_width: f64,
+}
+
+impl Default for ProfilesSpec {
+    fn default() -> Self {
+        Self {
+            every: 100,
+            bin_width: 1.0,
+        }
+    }
+}
+
+/// A plugin named in a scenario, with its parameters as free RON.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PluginSpec {
+    /// The plugin's registered name.
+    pub name: String,
+    /// Its parameters, parsed by the plugin itself.
+    #[serde(default = "unit_value")]
+    pub params: ron::Value,
+}
+
+fn unit_value() -> ron::Value {
+    ron::Value::Unit
+}

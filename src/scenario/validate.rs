@@ -1,0 +1,290 @@
+//! Physical and geometric checks of a parsed scenario, each naming the field
+//! and its position, and the numbers derived from a valid scenario.
+
+use super::types::*;
+use crate::contact::params::ContactParams;
+use crate::error::GrainsError;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// Numbers derived from a scenario, printed by `grains check` and written to `meta.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Derived {
+    /// Smallest and largest grain diameters.
+    pub d_min: f64,
+    /// Largest grain diameter.
+    pub d_max: f64,
+    /// Binary contact time t_c of two mean grains.
+    pub tc: f64,
+    /// Time step.
+    pub dt: f64,
+    /// The largest stable time step (lightest pair).
+    pub dt_limit: f64,
+    /// Damping ratio realising the requested restitution.
+    pub zeta: f64,
+    /// Estimated gap 2H after compression (for a packing fraction 0.82).
+    pub gap_estimate: f64,
+    /// Estimated shearing steps (warm-up + measurement) from `gap_estimate`.
+    pub shear_steps_estimate: u64,
+    /// Largest preparation steps.
+    pub prepare_steps_max: u64,
+}
+
+struct Ctx<'a> {
+    src: &'a str,
+    origin: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, field: &str, message: impl Into<String>) -> GrainsError {
+        GrainsError::Invalid {
+            origin: self.origin.to_string(),
+            field: field.to_string(),
+            position: super::locate_field(self.src, field),
+            message: message.into(),
+        }
+    }
+    fn positive(&self, field: &str, v: f64) -> Result<(), GrainsError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be a finite number > 0, got {v}")))
+        }
+    }
+    fn non_negative(&self, field: &str, v: f64) -> Result<(), GrainsError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("must be a finite number >= 0, got {v}")))
+        }
+    }
+}
+
+/// The numbers of a scenario that need no checking context (used by tests and tools).
+pub fn derive(s: &Scenario) -> Result<Derived, GrainsError> {
+    validate(s, "", "<scenario>")
+}
+
+/// Check every rule; the first violation is returned with its field and position.
+pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> {
+    let c = Ctx { src, origin };
+    let g = &s.grains;
+    if g.count == 0 {
+        return Err(c.err("grains.count", "must be at least 1"));
+    }
+    c.positive("grains.diameter", g.diameter)?;
+    if !(g.polydispersity >= 0.0 && g.polydispersity < 1.0) {
+        return Err(c.err(
+            "grains.polydispersity",
+            format!("must be in [0, 1), got {}", g.polydispersity),
+        ));
+    }
+    c.positive("grains.density", g.density)?;
+    let d_min = g.diameter * (1.0 - g.polydispersity);
+    let d_max = g.diameter * (1.0 + g.polydispersity);
+
+    let k = &s.contact;
+    c.positive("contact.stiffness", k.stiffness)?;
+    c.non_negative("contact.tangential_ratio", k.tangential_ratio)?;
+    c.non_negative("contact.friction", k.friction)?;
+    if !(k.restitution.is_finite() && k.restitution >= 0.0 && k.restitution <= 1.0) {
+        return Err(c.err(
+            "contact.restitution",
+            format!("must be in [0, 1], got {}", k.restitution),
+        ));
+    }
+    let w = &s.walls;
+    c.positive("walls.pressure", w.pressure)?;
+    if !w.speed.is_finite() {
+        return Err(c.err("walls.speed", "must be finite"));
+    }
+    c.positive("walls.servo_damping", w.servo_damping)?;
+    for (i, st) in w.pressure_steps.iter().enumerate() {
+        c.non_negative(&format!("walls.pressure_steps[{i}].at_strain"), st.at_strain)?;
+        c.positive(&format!("walls.pressure_steps[{i}].pressure"), st.pressure)?;
+    }
+    let pw = w.pressure;
+    let params = ContactParams::new(
+        k.stiffness * pw,
+        k.tangential_ratio,
+        k.friction,
+        k.restitution,
+    )
+    .map_err(|m| c.err("contact.restitution", m))?;
+
+    let t = &s.time;
+    c.positive("time.dt_over_tc", t.dt_over_tc)?;
+    c.positive("time.skin", t.skin)?;
+    let mass = |d: f64| g.density * PI * d * d / 4.0;
+    let m_mean = mass(g.diameter);
+    let tc = params.contact_time(0.5 * m_mean);
+    let dt = t.dt_over_tc * tc;
+    let dt_limit = params.stability_limit(0.5 * mass(d_min));
+    if dt >= dt_limit && !t.allow_unstable {
+        return Err(c.err(
+            "time.dt_over_tc",
+            format!(
+                "dt = {dt:.4e} ({:.4} t_c) is above the stability limit {dt_limit:.4e} ({:.4} t_c) \
+                 of the lightest pair (two grains of diameter {d_min}); lower dt_over_tc or set \
+                 time.allow_unstable: true",
+                t.dt_over_tc,
+                dt_limit / tc
+            ),
+        ));
+    }
+
+    let cell = &s.cell;
+    c.positive("cell.width", cell.width)?;
+    let reach = d_max + t.skin;
+    if cell.width < 3.0 * reach {
+        return Err(c.err(
+            "cell.width",
+            format!(
+                "must be at least 3 (d_max + skin) = {:.3} for the periodic cell list, got {}",
+                3.0 * reach,
+                cell.width
+            ),
+        ));
+    }
+    let phi0 = cell.initial_packing_fraction;
+    // the loose start is a jittered hexagonal lattice of pitch ≥ d_max
+    let mean_d2 = g.diameter * g.diameter * (1.0 + g.polydispersity * g.polydispersity / 3.0);
+    let phi_max = PI * mean_d2 / (2.0 * 3f64.sqrt() * d_max * d_max);
+    if !(phi0 > 0.0 && phi0 <= phi_max) {
+        return Err(c.err(
+            "cell.initial_packing_fraction",
+            format!(
+                "must be in (0, {phi_max:.3}] so that the {} grains fit the cell without overlap, got {phi0}",
+                g.count
+            ),
+        ));
+    }
+
+    let r = &s.run;
+    c.positive("run.max_prepare_time", r.max_prepare_time)?;
+    c.positive("run.prepare_tolerance", r.prepare_tolerance)?;
+    c.non_negative("run.warmup_strain", r.warmup_strain)?;
+    c.non_negative("run.strain", r.strain)?;
+
+    let area = g.count as f64 * PI * mean_d2 / 4.0;
+    let gap_estimate = area / (0.82 * cell.width) + d_max;
+    let half = 0.5 * gap_estimate;
+    for (i, f) in s.forcing.iter().enumerate() {
+        check_forcing(&c, i, f, half, d_max)?;
+    }
+    for (i, o) in s.observables.iter().enumerate() {
+        match o {
+            Observable::TimeSeries(ts) => {
+                if ts.every == 0 {
+                    return Err(c.err(&format!("observables[{i}].every"), "must be at least 1"));
+                }
+            }
+            Observable::Profiles(p) => {
+                if p.every == 0 {
+                    return Err(c.err(&format!("observables[{i}].every"), "must be at least 1"));
+                }
+                c.positive(&format!("observables[{i}].bin_width"), p.bin_width)?;
+            }
+        }
+    }
+    let shear_time = if w.speed != 0.0 {
+        (r.warmup_strain + r.strain) * gap_estimate / (2.0 * w.speed.abs())
+    } else {
+        0.0
+    };
+    Ok(Derived {
+        d_min,
+        d_max,
+        tc,
+        dt,
+        dt_limit,
+        zeta: params.zeta,
+        gap_estimate,
+        shear_steps_estimate: (shear_time / dt).ceil() as u64,
+        prepare_steps_max: (r.max_prepare_time / dt).ceil() as u64,
+    })
+}
+
+fn check_forcing(
+    c: &Ctx,
+    i: usize,
+    f: &Forcing,
+    half_gap: f64,
+    d_max: f64,
+) -> Result<(), GrainsError> {
+    let base = format!("forcing[{i}]");
+    match *f {
+        Forcing::BufferLayers {
+            amplitude,
+            thickness,
+            sigma,
+        } => {
+            if !amplitude.is_finite() {
+                return Err(c.err(&format!("{base}.amplitude"), "must be finite"));
+            }
+            c.positive(&format!("{base}.thickness"), thickness)?;
+            c.positive(&format!("{base}.sigma"), sigma)?;
+            if thickness > half_gap {
+                return Err(c.err(
+                    &format!("{base}.thickness"),
+                    format!(
+                        "buffer thickness {thickness} does not fit the half gap (about {half_gap:.1})"
+                    ),
+                ));
+            }
+        }
+        Forcing::MicroRheometer {
+            amplitude,
+            half_height,
+            width,
+        } => {
+            if !amplitude.is_finite() {
+                return Err(c.err(&format!("{base}.amplitude"), "must be finite"));
+            }
+            c.positive(&format!("{base}.half_height"), half_height)?;
+            c.positive(&format!("{base}.width"), width)?;
+            if half_height + 0.5 * width > half_gap - d_max {
+                return Err(c.err(
+                    &format!("{base}.half_height"),
+                    format!(
+                        "the micro-rheometer lines at ±{half_height} must lie inside the cell (half gap about {half_gap:.1})"
+                    ),
+                ));
+            }
+        }
+        Forcing::Zone(ref z) => {
+            if !z.amplitude.is_finite() {
+                return Err(c.err(&format!("{base}.amplitude"), "must be finite"));
+            }
+            if !z.offset.is_finite() {
+                return Err(c.err(&format!("{base}.offset"), "must be finite"));
+            }
+            match z.profile {
+                Profile::Gaussian { sigma } => c.positive(&format!("{base}.profile.sigma"), sigma)?,
+                Profile::Rectangular { width } => {
+                    c.positive(&format!("{base}.profile.width"), width)?
+                }
+                Profile::Uniform => {}
+                Profile::Linear { length, half_width } => {
+                    c.positive(&format!("{base}.profile.length"), length)?;
+                    c.positive(&format!("{base}.profile.half_width"), half_width)?;
+                }
+            }
+            // the zone centre must lie inside the cell
+            let centre = match z.anchor {
+                Anchor::Center => z.offset,
+                Anchor::TopWall => half_gap + z.offset,
+                Anchor::BottomWall => -half_gap + z.offset,
+            };
+            if z.profile != Profile::Uniform && centre.abs() > half_gap {
+                return Err(c.err(
+                    &format!("{base}.offset"),
+                    format!(
+                        "the zone centre at z = {centre:.2} from the cell centre is outside the cell (half gap about {half_gap:.1})"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

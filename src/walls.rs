@@ -1,0 +1,119 @@
+//! The two rough walls: rigid rows of glued grains moving at ±V along x, the
+//! bottom one fixed in z, the top one servo-controlled in z.
+//!
+//! The top wall is driven in z by [`servo_system`] in one of two modes:
+//!
+//! * while compressing the loose start it is a Newtonian piston of the mass of
+//!   its grains, loaded by P_w per length (fast approach; the grains'
+//!   dissipation damps its rebound, as in LAMMPS' `fix rigid` + `addforce`);
+//! * while shearing it is a massless dashpot: `v_z = (σ_zz − P_w)/c`. A first
+//!   order law has no inertia, so the gap relaxes without overshoot, and in
+//!   steady state the gap does not drift, so the time-averaged wall stress is
+//!   exactly P_w. `c = β · 2√(k_n m̄)/d` is scaled with the contact stiffness:
+//!   the servo's discrete stability needs `dt/c · k_n/d < 2`, and the gap's
+//!   relaxation time `c n d / k_n = 2 β n √(m̄/k_n)` is of the order of the
+//!   elastic crossing time of the n layers, far below the shear time 1/γ̇.
+
+use crate::store::GrainStore;
+use bevy_ecs::prelude::*;
+use glam::DVec2;
+
+/// A rigid wall (one entity per wall).
+#[derive(Component, Debug, Clone)]
+pub struct WallBody {
+    /// True for the bottom wall, false for the top one.
+    pub bottom: bool,
+    /// z of the centre line of its grains.
+    pub z: f64,
+    /// Accumulated x displacement.
+    pub x_shift: f64,
+    /// x velocity.
+    pub vx: f64,
+    /// z velocity (set by the servo for the top wall).
+    pub vz: f64,
+    /// Total contact force the grains exert on the wall this step.
+    pub force: DVec2,
+}
+
+/// Marks the wall whose z is servo-controlled.
+#[derive(Component, Debug, Clone)]
+pub struct Servo;
+
+/// How the servo moves the top wall.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ServoMode {
+    /// Newtonian piston of this total mass, loaded by P_w · width.
+    Piston {
+        /// Total mass of the wall.
+        mass: f64,
+    },
+    /// Massless dashpot: v_z = (σ_zz − P_w)/c, c per unit length of wall.
+    Dashpot {
+        /// Damping coefficient per unit length.
+        c: f64,
+    },
+}
+
+/// Target and mode of the pressure servo.
+#[derive(Resource, Debug, Clone)]
+pub struct ServoTarget {
+    /// The imposed normal stress P_w now.
+    pub pressure: f64,
+    /// How the wall responds.
+    pub mode: ServoMode,
+    /// Time step (for the piston).
+    pub dt: f64,
+    /// Σ σ_zz on the servo wall since the last reset (for averages).
+    pub sigma_sum: f64,
+    /// Samples in `sigma_sum`.
+    pub sigma_samples: u64,
+}
+
+/// Sum the contact forces on each wall's grains (set `WallControl`).
+pub fn wall_force_system(store: Res<GrainStore>, mut walls: Query<&mut WallBody>) {
+    for mut w in &mut walls {
+        let side = if w.bottom { 0 } else { 1 };
+        w.force = store.wall_slots[side]
+            .iter()
+            .map(|&k| store.force[k as usize])
+            .sum();
+    }
+}
+
+/// Normal stress the grains exert on a wall (positive in compression).
+pub fn wall_normal_stress(w: &WallBody, width: f64) -> f64 {
+    if w.bottom {
+        -w.force.y / width
+    } else {
+        w.force.y / width
+    }
+}
+
+/// Shear stress on a wall: the x force per length the grains exert against its motion.
+pub fn wall_shear_stress(w: &WallBody, width: f64) -> f64 {
+    if w.bottom {
+        w.force.x / width
+    } else {
+        -w.force.x / width
+    }
+}
+
+/// The pressure servo (set `WallControl`, after the force sums).
+pub fn servo_system(
+    store: Res<GrainStore>,
+    mut target: ResMut<ServoTarget>,
+    mut walls: Query<&mut WallBody, With<Servo>>,
+) {
+    for mut w in &mut walls {
+        let sigma = wall_normal_stress(&w, store.width);
+        target.sigma_sum += sigma;
+        target.sigma_samples += 1;
+        let sign = if w.bottom { -1.0 } else { 1.0 };
+        match target.mode {
+            ServoMode::Dashpot { c } => w.vz = sign * (sigma - target.pressure) / c,
+            ServoMode::Piston { mass } => {
+                w.vz += sign * (sigma - target.pressure) * store.width / mass * target.dt
+            }
+        }
+    }
+}
