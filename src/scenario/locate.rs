@@ -20,7 +20,7 @@ pub fn locate_field(src: &str, path: &str) -> Position {
             ),
             None => (part, None),
         };
-        match find_key(src, key, from) {
+        match find_key(src, key, from, last.is_some()) {
             Some(p) => {
                 from = p + key.len();
                 last = Some(p);
@@ -44,13 +44,30 @@ fn is_ident(c: u8) -> bool {
     c.is_ascii_alphanumeric() || c == b'_'
 }
 
-/// Offset of `key` used as a field name (`key` followed by `:`) at or after `from`,
-/// skipping comments and strings.
-fn find_key(src: &str, key: &str, from: usize) -> Option<usize> {
+/// Offset of `key` used as a field name (`key` followed by `:`) at or after
+/// `from`, skipping comments and strings. When `nested`, only direct children
+/// of the value that follows `from` are considered: the search stops at the
+/// closing bracket of that value.
+fn find_key(src: &str, key: &str, from: usize, nested: bool) -> Option<usize> {
     let b = src.as_bytes();
     let mut i = from;
+    // depth relative to the start; the parent's own bracket is depth 1
+    let mut depth = 0i32;
+    let mut opened = !nested;
     while i < b.len() {
         match b[i] {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                opened = true;
+                i += 1;
+            }
+            b')' | b']' | b'}' => {
+                depth -= 1;
+                if nested && depth <= 0 {
+                    return None;
+                }
+                i += 1;
+            }
             b'/' if i + 1 < b.len() && b[i + 1] == b'/' => {
                 while i < b.len() && b[i] != b'\n' {
                     i += 1;
@@ -74,7 +91,9 @@ fn find_key(src: &str, key: &str, from: usize) -> Option<usize> {
                 i += 1;
             }
             _ => {
-                if src[i..].starts_with(key)
+                let here = !nested || (opened && depth == 1);
+                if here
+                    && src[i..].starts_with(key)
                     && (i == 0 || !is_ident(b[i - 1]))
                     && b.get(i + key.len()).is_none_or(|c| !is_ident(*c))
                 {

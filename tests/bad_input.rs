@@ -1,0 +1,836 @@
+//! One test per bad-input rule: every rejected scenario must come back as an
+//! error (never a panic) that names the offending field, points at the line
+//! and column where that field is written, and maps to exit status 2 (bad
+//! input) or 1 (I/O).
+
+use grains::error::Position;
+use grains::{GrainsError, LoadedScenario, SimOptions, Simulation};
+use std::path::{Path, PathBuf};
+
+const ORIGIN: &str = "test.ron";
+
+/// 1-based (line, column) of the unique occurrence of `needle` in `src`.
+fn pos_of(src: &str, needle: &str) -> (usize, usize) {
+    let hits: Vec<usize> = src.match_indices(needle).map(|(i, _)| i).collect();
+    assert_eq!(
+        hits.len(),
+        1,
+        "test bug: `{needle}` must occur exactly once in the source"
+    );
+    let off = hits[0];
+    let line = src[..off].matches('\n').count() + 1;
+    let col = off - src[..off].rfind('\n').map_or(0, |n| n + 1) + 1;
+    (line, col)
+}
+
+/// Load `src`, which must be rejected; a panic here fails the test too.
+fn load_err(src: &str) -> GrainsError {
+    match LoadedScenario::from_str(src, ORIGIN) {
+        Ok(l) => panic!(
+            "scenario should have been rejected but loaded:\n{src}\nresolved:\n{}",
+            l.resolved_ron()
+        ),
+        Err(e) => e,
+    }
+}
+
+/// Assert that `src` is rejected as `Invalid` on `field`, positioned at the
+/// unique occurrence of `key_at` (the field's key as written, e.g.
+/// `"restitution: 1.2"`). Returns the message.
+fn assert_invalid(src: &str, field: &str, key_at: &str) -> String {
+    let e = load_err(src);
+    assert_eq!(e.exit_code(), 2, "bad input must exit with 2: {e}");
+    assert_eq!(e.field(), Some(field), "wrong field in: {e}");
+    let (line, col) = pos_of(src, key_at);
+    match &e {
+        GrainsError::Invalid {
+            origin,
+            field: f,
+            position,
+            message,
+        } => {
+            assert_eq!(origin, ORIGIN);
+            assert_eq!(f, field);
+            assert_eq!(
+                *position,
+                Position {
+                    line: Some(line),
+                    col: Some(col),
+                },
+                "`{field}` is written at {line}:{col}, error says {position}: {e}"
+            );
+            let shown = e.to_string();
+            let prefix = format!("{ORIGIN}:{line}:{col}: field `{field}`: ");
+            assert!(
+                shown.starts_with(&prefix),
+                "Display `{shown}` should start with `{prefix}`"
+            );
+            assert!(!message.is_empty());
+            message.clone()
+        }
+        other => panic!("expected Invalid on `{field}`, got {other:?}"),
+    }
+}
+
+/// Assert that `src` is rejected as a `Syntax` error with a position; returns
+/// (line, col, message).
+fn assert_syntax(src: &str) -> (usize, usize, String) {
+    let e = load_err(src);
+    assert_eq!(e.exit_code(), 2, "bad input must exit with 2: {e}");
+    assert_eq!(e.field(), None);
+    match &e {
+        GrainsError::Syntax {
+            origin,
+            position,
+            message,
+        } => {
+            assert_eq!(origin, ORIGIN);
+            let line = position.line.expect("syntax error has a line");
+            let col = position.col.expect("syntax error has a column");
+            assert!(line >= 1 && col >= 1);
+            let shown = e.to_string();
+            let prefix = format!("{ORIGIN}:{line}:{col}: syntax error: ");
+            assert!(
+                shown.starts_with(&prefix),
+                "Display `{shown}` should start with `{prefix}`"
+            );
+            (line, col, message.clone())
+        }
+        other => panic!("expected Syntax, got {other:?}"),
+    }
+}
+
+fn bad_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios/bad")
+}
+
+// ---------------------------------------------------------------------------
+// 0. sanity: the valid baseline loads, so the rejections below are due to the
+//    one bad value each contains
+// ---------------------------------------------------------------------------
+
+#[test]
+fn baseline_scenario_is_accepted() {
+    let src = "(\n  name: \"ok\",\n  contact: (\n    restitution: 0.5,\n  ),\n)\n";
+    LoadedScenario::from_str(src, ORIGIN).expect("a valid scenario loads");
+    LoadedScenario::from_str("()", ORIGIN).expect("the empty scenario (all defaults) loads");
+}
+
+// ---------------------------------------------------------------------------
+// 1-2. syntax
+// ---------------------------------------------------------------------------
+
+#[test]
+fn syntax_error_stray_token_has_position() {
+    let src = "\
+(
+  name: \"stray\",
+  contact: (
+    friction: 0.4 0.5,
+  ),
+)
+";
+    let (line, col, message) = assert_syntax(src);
+    assert_eq!(line, 4, "stray `0.5` is on line 4: {message}");
+    let (_, stray_col) = pos_of(src, "0.5");
+    // the parser stops at the stray token or right before it
+    assert!(
+        col >= pos_of(src, "friction").1 && col <= stray_col,
+        "column {col} should point at or before the stray token (col {stray_col}): {message}"
+    );
+}
+
+#[test]
+fn syntax_error_missing_closing_paren_has_position() {
+    let src = "\
+(
+  name: \"unclosed\",
+  contact: (
+    friction: 0.4,
+  ),
+";
+    let (line, _col, message) = assert_syntax(src);
+    // the error is reported where the input ends, not on line 1
+    assert!(
+        line >= 5,
+        "missing `)` should be reported at the end of the input, got line {line}: {message}"
+    );
+}
+
+#[test]
+fn unknown_field_is_a_syntax_error_naming_it() {
+    let src = "\
+(
+  name: \"typo\",
+  contact: (
+    stifness: 1e4,
+  ),
+)
+";
+    let (line, _col, message) = assert_syntax(src);
+    assert!(
+        message.contains("stifness"),
+        "message should name the unknown field: {message}"
+    );
+    assert_eq!(line, 4, "`stifness` is on line 4: {message}");
+}
+
+#[test]
+fn unknown_top_level_section_is_a_syntax_error_naming_it() {
+    let src = "\
+(
+  name: \"typo\",
+  grain: (
+    count: 10,
+  ),
+)
+";
+    let (line, _col, message) = assert_syntax(src);
+    assert!(message.contains("grain"), "{message}");
+    assert_eq!(line, 3, "`grain` is on line 3: {message}");
+}
+
+// ---------------------------------------------------------------------------
+// 3-5. grains
+// ---------------------------------------------------------------------------
+
+#[test]
+fn negative_diameter_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  grains: (
+    count: 100,
+    diameter: -1.0,
+  ),
+)
+";
+    let m = assert_invalid(src, "grains.diameter", "diameter: -1.0");
+    assert!(m.contains("> 0"), "{m}");
+}
+
+#[test]
+fn polydispersity_out_of_range_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  grains: (
+    count: 100,
+    polydispersity: 1.5,
+  ),
+)
+";
+    let m = assert_invalid(src, "grains.polydispersity", "polydispersity: 1.5");
+    assert!(m.contains("1.5"), "{m}");
+}
+
+#[test]
+fn zero_grain_count_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  grains: (
+    diameter: 1.0,
+    count: 0,
+  ),
+)
+";
+    assert_invalid(src, "grains.count", "count: 0");
+}
+
+// ---------------------------------------------------------------------------
+// 6-8. contact
+// ---------------------------------------------------------------------------
+
+#[test]
+fn zero_stiffness_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    friction: 0.4,
+    stiffness: 0.0,
+  ),
+)
+";
+    assert_invalid(src, "contact.stiffness", "stiffness: 0.0");
+}
+
+#[test]
+fn negative_stiffness_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    stiffness: -1e4,
+  ),
+)
+";
+    assert_invalid(src, "contact.stiffness", "stiffness: -1e4");
+}
+
+#[test]
+fn restitution_above_one_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    stiffness: 1e4,
+    restitution: 1.2,
+  ),
+)
+";
+    let m = assert_invalid(src, "contact.restitution", "restitution: 1.2");
+    assert!(m.contains("1.2"), "{m}");
+}
+
+#[test]
+fn negative_restitution_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    restitution: -0.1,
+  ),
+)
+";
+    assert_invalid(src, "contact.restitution", "restitution: -0.1");
+}
+
+#[test]
+fn zero_restitution_is_rejected_explaining_the_infinite_dashpot() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    friction: 0.4,
+    restitution: 0.0,
+  ),
+)
+";
+    let m = assert_invalid(src, "contact.restitution", "restitution: 0.0");
+    assert!(
+        m.contains("infinite dashpot"),
+        "message should explain why e = 0 is refused: {m}"
+    );
+}
+
+#[test]
+fn negative_friction_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    stiffness: 1e4,
+    friction: -0.4,
+  ),
+)
+";
+    assert_invalid(src, "contact.friction", "friction: -0.4");
+}
+
+// ---------------------------------------------------------------------------
+// 9-10. time
+// ---------------------------------------------------------------------------
+
+#[test]
+fn dt_above_stability_limit_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  time: (
+    skin: 0.2,
+    dt_over_tc: 0.5,
+  ),
+)
+";
+    let m = assert_invalid(src, "time.dt_over_tc", "dt_over_tc: 0.5");
+    assert!(m.contains("stability limit"), "{m}");
+    assert!(
+        m.contains("allow_unstable"),
+        "message should say how to override: {m}"
+    );
+}
+
+#[test]
+fn dt_above_stability_limit_is_accepted_with_allow_unstable() {
+    let src = "\
+(
+  name: \"unstable_on_purpose\",
+  time: (
+    skin: 0.2,
+    dt_over_tc: 0.5,
+    allow_unstable: true,
+  ),
+)
+";
+    let l = LoadedScenario::from_str(src, ORIGIN)
+        .unwrap_or_else(|e| panic!("allow_unstable: true must accept dt_over_tc 0.5: {e}"));
+    assert!(l.scenario.time.allow_unstable);
+    assert!(
+        l.derived.dt >= l.derived.dt_limit,
+        "the test premise: 0.5 t_c is above the limit (dt {}, limit {})",
+        l.derived.dt,
+        l.derived.dt_limit
+    );
+}
+
+#[test]
+fn zero_skin_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  time: (
+    dt_over_tc: 0.02,
+    skin: 0.0,
+  ),
+)
+";
+    assert_invalid(src, "time.skin", "skin: 0.0");
+}
+
+#[test]
+fn negative_skin_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  time: (
+    skin: -0.1,
+  ),
+)
+";
+    assert_invalid(src, "time.skin", "skin: -0.1");
+}
+
+// ---------------------------------------------------------------------------
+// 11-12. cell
+// ---------------------------------------------------------------------------
+
+#[test]
+fn too_narrow_cell_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  cell: (
+    initial_packing_fraction: 0.6,
+    width: 2.0,
+  ),
+)
+";
+    let m = assert_invalid(src, "cell.width", "width: 2.0");
+    assert!(
+        m.contains("skin"),
+        "message should say what the minimum is: {m}"
+    );
+}
+
+#[test]
+fn grains_that_do_not_fit_are_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  cell: (
+    width: 40.0,
+    initial_packing_fraction: 0.9,
+  ),
+)
+";
+    let m = assert_invalid(
+        src,
+        "cell.initial_packing_fraction",
+        "initial_packing_fraction: 0.9",
+    );
+    assert!(m.contains("fit"), "{m}");
+}
+
+// ---------------------------------------------------------------------------
+// 13-14. forcing zones
+// ---------------------------------------------------------------------------
+
+#[test]
+fn micro_rheometer_outside_the_cell_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  forcing: [
+    MicroRheometer(
+      amplitude: 0.1,
+      half_height: 100.0,
+    ),
+  ],
+)
+";
+    let m = assert_invalid(src, "forcing[0].half_height", "half_height: 100.0");
+    assert!(m.contains("inside the cell"), "{m}");
+}
+
+#[test]
+fn zone_centred_outside_the_cell_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  forcing: [
+    Zone(
+      direction: X,
+      amplitude: 0.1,
+      anchor: Center,
+      offset: 500.0,
+      profile: Gaussian(sigma: 1.0),
+    ),
+  ],
+)
+";
+    let m = assert_invalid(src, "forcing[0].offset", "offset: 500.0");
+    assert!(m.contains("outside the cell"), "{m}");
+}
+
+#[test]
+fn second_forcing_entry_is_located_by_index() {
+    // the first entry is valid; the error must point into the second one
+    let src = "\
+(
+  name: \"bad\",
+  forcing: [
+    BufferLayers(amplitude: 0.25, thickness: 5.0),
+    MicroRheometer(
+      amplitude: 0.1,
+      half_height: 100.0,
+    ),
+  ],
+)
+";
+    assert_invalid(src, "forcing[1].half_height", "half_height: 100.0");
+}
+
+#[test]
+fn buffer_thicker_than_half_gap_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  forcing: [
+    BufferLayers(
+      amplitude: 0.25,
+      thickness: 30.0,
+    ),
+  ],
+)
+";
+    let m = assert_invalid(src, "forcing[0].thickness", "thickness: 30.0");
+    assert!(m.contains("half gap"), "{m}");
+}
+
+// ---------------------------------------------------------------------------
+// 15. observables
+// ---------------------------------------------------------------------------
+
+#[test]
+fn time_series_every_zero_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  observables: [
+    TimeSeries(every: 0),
+  ],
+)
+";
+    assert_invalid(src, "observables[0].every", "every: 0");
+}
+
+#[test]
+fn profiles_every_zero_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  observables: [
+    TimeSeries(every: 100),
+    Profiles(
+      every: 0,
+      bin_width: 1.0,
+    ),
+  ],
+)
+";
+    assert_invalid(src, "observables[1].every", "every: 0");
+}
+
+// ---------------------------------------------------------------------------
+// 16. walls
+// ---------------------------------------------------------------------------
+
+#[test]
+fn negative_wall_pressure_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  walls: (
+    speed: 0.5,
+    pressure: -1.0,
+  ),
+)
+";
+    assert_invalid(src, "walls.pressure", "pressure: -1.0");
+}
+
+#[test]
+fn negative_pressure_step_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  walls: (
+    pressure: 1.0,
+    pressure_steps: [
+      (
+        at_strain: 0.5,
+        pressure: -2.0,
+      ),
+    ],
+  ),
+)
+";
+    assert_invalid(src, "walls.pressure_steps[0].pressure", "pressure: -2.0");
+}
+
+#[test]
+fn wall_pressure_written_after_pressure_steps_is_located() {
+    // `pressure_steps` must not be mistaken for `pressure`
+    let src = "\
+(
+  name: \"bad\",
+  walls: (
+    pressure_steps: [(at_strain: 0.5, pressure: 2.0)],
+    pressure: -1.0,
+  ),
+)
+";
+    assert_invalid(src, "walls.pressure", "pressure: -1.0");
+}
+
+// ---------------------------------------------------------------------------
+// 17. I/O
+// ---------------------------------------------------------------------------
+
+#[test]
+fn missing_file_is_an_io_error() {
+    let path = bad_dir().join("this_file_does_not_exist.ron");
+    assert!(!path.exists());
+    let e = match LoadedScenario::from_file(&path) {
+        Ok(_) => panic!("a missing file cannot load"),
+        Err(e) => e,
+    };
+    assert_eq!(e.exit_code(), 1, "I/O errors exit with 1: {e}");
+    assert_eq!(e.field(), None);
+    let shown_path = path.display().to_string();
+    match &e {
+        GrainsError::Io { message, path: p } => {
+            assert_eq!(p, &shown_path);
+            assert!(!message.is_empty());
+        }
+        other => panic!("expected Io, got {other:?}"),
+    }
+    assert!(
+        e.to_string().contains(&shown_path),
+        "the message shown should name the path: {e}"
+    );
+}
+
+#[test]
+fn bad_file_reports_its_path_and_position() {
+    let path = bad_dir().join("restitution.ron");
+    let src = std::fs::read_to_string(&path).expect("fixture exists");
+    let e = match LoadedScenario::from_file(&path) {
+        Ok(_) => panic!("{} must be rejected", path.display()),
+        Err(e) => e,
+    };
+    assert_eq!(e.exit_code(), 2);
+    assert_eq!(e.field(), Some("contact.restitution"));
+    let (line, col) = pos_of(&src, "restitution: 1.2");
+    let prefix = format!(
+        "{}:{line}:{col}: field `contact.restitution`",
+        path.display()
+    );
+    assert!(
+        e.to_string().starts_with(&prefix),
+        "`{e}` should start with `{prefix}`"
+    );
+}
+
+// ---------------------------------------------------------------------------
+// 18. plugins
+// ---------------------------------------------------------------------------
+
+#[test]
+fn unknown_plugin_is_reported_when_building_the_simulation() {
+    let src = "\
+(
+  name: \"plugin\",
+  plugins: [
+    (name: \"no_such_plugin\"),
+  ],
+)
+";
+    // the plugin is only resolved when building, so loading succeeds
+    let loaded = LoadedScenario::from_str(src, ORIGIN).expect("loads");
+    let e = match Simulation::new(&loaded, &SimOptions::default()) {
+        Ok(_) => panic!("an unknown plugin must not build"),
+        Err(e) => e,
+    };
+    assert_eq!(e.exit_code(), 2, "{e}");
+    match &e {
+        GrainsError::UnknownPlugin { origin, name, .. } => {
+            assert_eq!(origin, ORIGIN);
+            assert_eq!(name, "no_such_plugin");
+        }
+        other => panic!("expected UnknownPlugin, got {other:?}"),
+    }
+    let shown = e.to_string();
+    assert!(shown.contains("no_such_plugin"), "{shown}");
+    assert!(shown.contains("plugins"), "{shown}");
+}
+
+// ---------------------------------------------------------------------------
+// 19. exit status and Display format across the board; no panics
+// ---------------------------------------------------------------------------
+
+#[test]
+fn every_bad_input_exits_with_2_and_never_panics() {
+    let cases: &[&str] = &[
+        "(",
+        "(contact: (stifness: 1e4))",
+        "(grains: (count: 0))",
+        "(grains: (diameter: -1.0))",
+        "(grains: (polydispersity: 1.5))",
+        "(grains: (polydispersity: -0.1))",
+        "(grains: (density: 0.0))",
+        "(grains: (diameter: inf))",
+        "(grains: (diameter: NaN))",
+        "(contact: (stiffness: 0.0))",
+        "(contact: (tangential_ratio: -1.0))",
+        "(contact: (friction: -0.4))",
+        "(contact: (restitution: 1.2))",
+        "(contact: (restitution: -0.1))",
+        "(contact: (restitution: 0.0))",
+        "(contact: (restitution: NaN))",
+        "(walls: (pressure: -1.0))",
+        "(walls: (servo_damping: 0.0))",
+        "(walls: (speed: inf))",
+        "(walls: (pressure_steps: [(at_strain: 0.5, pressure: -2.0)]))",
+        "(walls: (pressure_steps: [(at_strain: -0.5, pressure: 2.0)]))",
+        "(time: (dt_over_tc: 0.5))",
+        "(time: (dt_over_tc: 0.0))",
+        "(time: (skin: 0.0))",
+        "(cell: (width: 2.0))",
+        "(cell: (width: -40.0))",
+        "(cell: (initial_packing_fraction: 0.9))",
+        "(cell: (initial_packing_fraction: 0.0))",
+        "(run: (max_prepare_time: 0.0))",
+        "(run: (prepare_tolerance: -1.0))",
+        "(run: (strain: -1.0))",
+        "(forcing: [MicroRheometer(amplitude: 0.1, half_height: 100.0)])",
+        "(forcing: [MicroRheometer(amplitude: 0.1, half_height: 0.0)])",
+        "(forcing: [BufferLayers(amplitude: 0.25, thickness: 30.0)])",
+        "(forcing: [BufferLayers(amplitude: 0.25, sigma: 0.0)])",
+        "(forcing: [Zone(direction: X, amplitude: 0.1, anchor: Center, offset: 500.0, profile: Gaussian(sigma: 1.0))])",
+        "(forcing: [Zone(direction: Z, amplitude: 0.1, anchor: TopWall, profile: Rectangular(width: 0.0))])",
+        "(forcing: [Zone(direction: Z, amplitude: 0.1, anchor: Center, profile: Linear(length: 1.0, half_width: -1.0))])",
+        "(forcing: [Zone(direction: Y, amplitude: 0.1, anchor: Center, profile: Uniform)])",
+        "(observables: [TimeSeries(every: 0)])",
+        "(observables: [Profiles(every: 10, bin_width: 0.0)])",
+        "(plugins: [(params: 1)])",
+    ];
+    for src in cases {
+        let r = std::panic::catch_unwind(|| LoadedScenario::from_str(src, ORIGIN));
+        match r {
+            Err(_) => panic!("loading panicked on `{src}`"),
+            Ok(Ok(_)) => panic!("`{src}` should have been rejected"),
+            Ok(Err(e)) => {
+                assert_eq!(e.exit_code(), 2, "`{src}` -> {e}");
+                assert!(
+                    matches!(e, GrainsError::Syntax { .. } | GrainsError::Invalid { .. }),
+                    "`{src}` -> {e:?}"
+                );
+                // a field written in the text is always located
+                if let GrainsError::Invalid {
+                    ref field,
+                    position,
+                    ..
+                } = e
+                {
+                    let key = field.rsplit('.').next().unwrap();
+                    let key = key.split('[').next().unwrap();
+                    if src.contains(&format!("{key}:")) {
+                        assert!(
+                            position.line.is_some() && position.col.is_some(),
+                            "`{src}` -> field `{field}` is in the text but not located: {e}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn invalid_display_has_origin_line_col_prefix() {
+    let src = "\
+(
+  name: \"display\",
+  contact: (restitution: 1.2),
+)
+";
+    let e = load_err(src);
+    let shown = e.to_string();
+    assert!(
+        shown.starts_with("test.ron:3:"),
+        "Display should start with `test.ron:3:`: {shown}"
+    );
+    let col = pos_of(src, "restitution").1;
+    assert!(
+        shown.starts_with(&format!("test.ron:3:{col}: field `contact.restitution`: ")),
+        "{shown}"
+    );
+}
+
+#[test]
+fn default_valued_field_has_no_position() {
+    // the invalid value is implied, not written: the error still names the
+    // field, with a position that says it was not found in the text
+    let src = "\
+(
+  name: \"narrow\",
+  time: (skin: 15.0),
+)
+";
+    let e = load_err(src);
+    assert_eq!(e.field(), Some("cell.width"), "{e}");
+    match e {
+        GrainsError::Invalid { position, .. } => assert_eq!(position, Position::default()),
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+}
+
+#[test]
+fn absent_field_is_not_located_in_a_later_section() {
+    // `cell.width` is not written (its default 40 is too narrow for a skin of
+    // 15); the `width:` of the micro-rheometer further down is another field
+    // and must not be reported as its position
+    let src = "\
+(
+  name: \"narrow\",
+  cell: (initial_packing_fraction: 0.6),
+  time: (skin: 15.0),
+  forcing: [
+    MicroRheometer(amplitude: 0.1, half_height: 1.0, width: 1.0),
+  ],
+)
+";
+    let e = load_err(src);
+    assert_eq!(e.field(), Some("cell.width"), "{e}");
+    match e {
+        GrainsError::Invalid { position, .. } => assert_eq!(
+            position,
+            Position::default(),
+            "cell.width is absent from the text, yet located at {position}"
+        ),
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+}
