@@ -14,7 +14,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "grains", version, about = "2D DEM shear cells of dense granular flow")]
+#[command(
+    name = "grains",
+    version,
+    about = "2D DEM shear cells of dense granular flow"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -96,11 +100,22 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             let d = &l.derived;
             println!("\nderived:");
             println!("  t_c (two mean grains)   = {:.6e}", d.tc);
-            println!("  dt                      = {:.6e} (= {} t_c)", d.dt, l.scenario.time.dt_over_tc);
-            println!("  dt stability limit      = {:.6e} (= {:.4} t_c)", d.dt_limit, d.dt_limit / d.tc);
+            println!(
+                "  dt                      = {:.6e} (= {} t_c)",
+                d.dt, l.scenario.time.dt_over_tc
+            );
+            println!(
+                "  dt stability limit      = {:.6e} (= {:.4} t_c)",
+                d.dt_limit,
+                d.dt_limit / d.tc
+            );
             println!("  damping ratio ζ         = {:.6}", d.zeta);
             let st = sim.store();
-            println!("  grains                  = {} mobile + {} glued in walls", st.n_free, st.len() - st.n_free);
+            println!(
+                "  grains                  = {} mobile + {} glued in walls",
+                st.n_free,
+                st.len() - st.n_free
+            );
             println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
             println!("  prepare steps (max)     = {}", d.prepare_steps_max);
             println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
@@ -142,12 +157,9 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 out.display()
             );
             let mut reporter = Reporter::new();
-            let meta = sim.run(
-                Some(&out),
-                RunOverrides { steps, strain },
-                stop,
-                &mut |p| reporter.update(p),
-            )?;
+            let meta = sim.run(Some(&out), RunOverrides { steps, strain }, stop, &mut |p| {
+                reporter.update(p)
+            })?;
             reporter.finish();
             eprintln!(
                 "grains: {} after {} steps, strain {:.3}, {:.1} s, {:.3e} particle-steps/s; outputs in {}",
@@ -179,12 +191,19 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             let prep = sim.prepare(&stop, &mut |_| {});
             sim.start_shear();
             sim.steps(warmup);
-            let builds0 = sim.world.resource::<crate::broad_phase::NeighborList>().builds;
+            let builds0 = sim
+                .world
+                .resource::<crate::broad_phase::NeighborList>()
+                .builds;
             let t0 = Instant::now();
             sim.steps(steps);
             let secs = t0.elapsed().as_secs_f64();
             let n = sim.store().n_free;
-            let builds = sim.world.resource::<crate::broad_phase::NeighborList>().builds - builds0;
+            let builds = sim
+                .world
+                .resource::<crate::broad_phase::NeighborList>()
+                .builds
+                - builds0;
             println!(
                 "scenario={} n_grains={} threads={} steps={} wall_s={:.3} steps_per_s={:.1} particle_steps_per_s={:.4e} neighbor_builds={} (every {:.1} steps) prepare_steps={}",
                 l.scenario.name,

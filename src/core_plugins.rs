@@ -229,7 +229,8 @@ impl SimPlugin for ProfilesPlugin {
 
 /// The built-in plugins a scenario calls for, in build order.
 pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
-    let mut v: Vec<Box<dyn SimPlugin>> = vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
+    let mut v: Vec<Box<dyn SimPlugin>> =
+        vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
     if s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0 {
         v.push(Box::new(FrictionalContactPlugin));
     } else {
@@ -253,7 +254,9 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
         v.push(Box::new(WallsPlugin));
         v.push(Box::new(ServoPlugin));
         if !s.walls.pressure_steps.is_empty() {
-            v.push(Box::new(PressureStepsPlugin(s.walls.pressure_steps.clone())));
+            v.push(Box::new(PressureStepsPlugin(
+                s.walls.pressure_steps.clone(),
+            )));
         }
     }
     for o in &s.observables {

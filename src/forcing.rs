@@ -93,7 +93,11 @@ pub struct LinearZone {
 impl ZoneProfile for LinearZone {
     #[inline]
     fn value(&self, u: f64) -> f64 {
-        if u.abs() < self.half_width { u / self.length } else { 0.0 }
+        if u.abs() < self.half_width {
+            u / self.length
+        } else {
+            0.0
+        }
     }
     fn reach(&self) -> f64 {
         self.half_width

@@ -70,7 +70,11 @@ pub fn drift_system(
     for mut wall in &mut walls {
         wall.z += wall.vz * dt;
         wall.x_shift += wall.vx * dt;
-        let side = if wall.bottom { BOTTOM } else { crate::store::TOP };
+        let side = if wall.bottom {
+            BOTTOM
+        } else {
+            crate::store::TOP
+        };
         w[n] = (
             side,
             DVec2::new(wall.x_shift, wall.z),

@@ -58,7 +58,11 @@ pub fn shear_cell(s: &Scenario) -> Packing {
     let a0 = (PI * mean_d2 / (2.0 * 3f64.sqrt() * s.cell.initial_packing_fraction)).sqrt();
     let ncol = ((width / a0).floor() as usize).max(1);
     let a = width / ncol as f64;
-    let a = if a < d_max { width / ((width / d_max).floor().max(1.0)) } else { a };
+    let a = if a < d_max {
+        width / ((width / d_max).floor().max(1.0))
+    } else {
+        a
+    };
     let ncol = (width / a).round() as usize;
     let h = a * 3f64.sqrt() / 2.0;
     let nrow = g.count.div_ceil(ncol);

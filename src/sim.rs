@@ -178,11 +178,7 @@ impl Simulation {
             }
         }
         world.insert_resource(store);
-        world.insert_resource(NeighborList::new(
-            s.time.skin,
-            params.damp_prefactor,
-            false,
-        ));
+        world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
         world.insert_resource(params);
         world.insert_resource(Clock::new(d.dt));
         spawn_zones(&mut world, s);
@@ -198,11 +194,14 @@ impl Simulation {
             plugins.push(Box::new(StrainPlugin));
         }
         for ps in &s.plugins {
-            let f = opts.registry.get(&ps.name).ok_or_else(|| GrainsError::UnknownPlugin {
-                origin: loaded.origin.clone(),
-                name: ps.name.clone(),
-                known: opts.registry.names(),
-            })?;
+            let f = opts
+                .registry
+                .get(&ps.name)
+                .ok_or_else(|| GrainsError::UnknownPlugin {
+                    origin: loaded.origin.clone(),
+                    name: ps.name.clone(),
+                    known: opts.registry.names(),
+                })?;
             let p = f(&ps.params).map_err(|m| GrainsError::Invalid {
                 origin: loaded.origin.clone(),
                 field: format!("plugins.{}.params", ps.name),
@@ -235,7 +234,9 @@ impl Simulation {
                 .unwrap_or(99)
         });
         let threads = if opts.threads == 0 {
-            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
         } else {
             opts.threads
         };
@@ -320,7 +321,11 @@ impl Simulation {
     }
 
     /// Compress the loose start under P_w until the gap is steady.
-    pub fn prepare(&mut self, stop: &AtomicBool, progress: &mut dyn FnMut(Progress)) -> PrepareReport {
+    pub fn prepare(
+        &mut self,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+    ) -> PrepareReport {
         let s = self.loaded.scenario.clone();
         let dt = self.clock().dt;
         let per_unit = ((1.0 / dt).ceil() as u64).max(1);
@@ -379,10 +384,9 @@ impl Simulation {
         let s = &self.loaded.scenario;
         let g = &s.grains;
         let m_mean = g.density * std::f64::consts::PI * g.diameter * g.diameter / 4.0;
-        let c = s.walls.servo_damping
-            * 2.0
-            * (s.contact.stiffness * s.walls.pressure * m_mean).sqrt()
-            / g.diameter;
+        let c =
+            s.walls.servo_damping * 2.0 * (s.contact.stiffness * s.walls.pressure * m_mean).sqrt()
+                / g.diameter;
         let mut q = self.world.query::<&mut WallBody>();
         for mut w in q.iter_mut(&mut self.world) {
             w.vz = 0.0;
@@ -421,7 +425,13 @@ impl Simulation {
     }
 
     /// The metadata of the run so far.
-    pub fn meta(&self, status: &str, prepare: Option<PrepareReport>, shear_steps: u64, wall: f64) -> Meta {
+    pub fn meta(
+        &self,
+        status: &str,
+        prepare: Option<PrepareReport>,
+        shear_steps: u64,
+        wall: f64,
+    ) -> Meta {
         let st = self.store();
         let clock = self.clock();
         Meta {
@@ -464,12 +474,11 @@ impl Simulation {
         let write_meta = |m: &Meta| -> Result<(), GrainsError> {
             if let Some(d) = out_dir {
                 let p = d.join("meta.json");
-                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap()).map_err(
-                    |e| GrainsError::Io {
+                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap())
+                    .map_err(|e| GrainsError::Io {
                         message: format!("cannot write: {e}"),
                         path: p.display().to_string(),
-                    },
-                )?;
+                    })?;
             }
             Ok(())
         };

@@ -179,7 +179,12 @@ impl GrainStore {
         for k in 0..self.len() {
             if self.body[k] == FREE {
                 et += 0.5 * self.mass[k] * self.vel[k].length_squared();
-                er += 0.25 * self.mass[k] * self.radius[k] * self.radius[k] * self.omega[k] * self.omega[k];
+                er += 0.25
+                    * self.mass[k]
+                    * self.radius[k]
+                    * self.radius[k]
+                    * self.omega[k]
+                    * self.omega[k];
             }
         }
         (et, er)

@@ -99,7 +99,10 @@ fn restitution_error_at_default_step_is_small_and_first_order() {
         let (a, b) = ((er50 - e).abs(), (er200 - e).abs());
         eprintln!("e={e}: t_c/50 -> {er50:.5}, t_c/200 -> {er200:.5}");
         assert!(a < tol * e, "e = {e}: realised {er50} at t_c/50");
-        assert!(b < 0.5 * a || b < 1e-3 * e, "e = {e}: no convergence ({a} -> {b})");
+        assert!(
+            b < 0.5 * a || b < 1e-3 * e,
+            "e = {e}: no convergence ({a} -> {b})"
+        );
     }
 }
 
@@ -119,9 +122,7 @@ fn no_tension_dashpot_differs_from_textbook_restitution() {
 fn oblique(mu: f64, vt: f64, kt_ratio: f64) -> (f64, f64, f64, f64, ContactParams, f64) {
     // stiff contacts: the contact normal turns by only g_t t_c ≈ 1e-3 rad
     let l = box_scenario(
-        &format!(
-            "stiffness: 1e6, tangential_ratio: {kt_ratio}, friction: {mu}, restitution: 0.5"
-        ),
+        &format!("stiffness: 1e6, tangential_ratio: {kt_ratio}, friction: {mu}, restitution: 0.5"),
         "dt_over_tc: 0.002",
     );
     let g = vec![
@@ -187,7 +188,11 @@ fn oblique_sticking_collision_is_a_tangential_oscillator() {
     );
     // spin and tangential velocity are tied by angular momentum about the contact
     let dv = vya - 0.5 * gt0;
-    assert!((wa - 2.0 * dv / 0.5).abs() < 0.01 * wa.abs(), "ω {wa} vs 4 Δv_y = {}", 4.0 * dv);
+    assert!(
+        (wa - 2.0 * dv / 0.5).abs() < 0.01 * wa.abs(),
+        "ω {wa} vs 4 Δv_y = {}",
+        4.0 * dv
+    );
     assert!((wa - wb).abs() < 1e-12);
 }
 
@@ -219,4 +224,57 @@ fn momentum_is_conserved_in_a_periodic_box() {
         .map(|x| 0.5 * x.mass * x.vel.length_squared())
         .sum();
     assert!(et + er < 0.9 * e0, "no dissipation: {} vs {e0}", et + er);
+}
+
+/// One and two threads give bit-identical trajectories (pairs write their own
+/// slots; grains gather them in a fixed order).
+#[test]
+fn trajectories_do_not_depend_on_thread_count() {
+    use rand::{RngExt, SeedableRng};
+    let l = box_scenario("friction: 0.4, restitution: 0.1", "");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut g = Vec::new();
+    for i in 0..32 {
+        for j in 0..100 {
+            let d = 0.8 + 0.4 * rng.random::<f64>();
+            let v = DVec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            g.push(disk(
+                DVec2::new(i as f64 * 1.24 + 0.3, j as f64 * 1.21),
+                v,
+                d,
+            ));
+        }
+    }
+    let run = |threads| {
+        let mut sim = grains::Simulation::with_grains(
+            &l,
+            &g,
+            &grains::SimOptions {
+                threads,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        sim.steps(1500);
+        let st = sim.store();
+        let mut by_id = vec![(DVec2::ZERO, 0.0); st.len()];
+        for k in 0..st.len() {
+            by_id[st.id[k] as usize] = (st.pos[k], st.omega[k]);
+        }
+        (
+            by_id,
+            sim.world
+                .resource::<grains::broad_phase::NeighborList>()
+                .pairs
+                .len(),
+        )
+    };
+    let (a, np) = run(1);
+    let (b, _) = run(2);
+    // more pairs than one parallel chunk (2048), more grains than one gather chunk (1024)
+    assert!(
+        np > 2048 && g.len() > 1024,
+        "too few pairs ({np}) for the parallel path"
+    );
+    assert!(a == b, "trajectories differ between 1 and 2 threads");
 }

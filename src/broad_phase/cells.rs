@@ -96,4 +96,3 @@ impl CellGrid {
         (out, n)
     }
 }
-

@@ -48,8 +48,8 @@ fn pair_kernel<const FRICTION: bool>(
     let dist = r2.sqrt();
     let n = d / dist;
     let delta = rs - dist;
-    let vrel = st.vel_pred[i] - st.vel_pred[j]
-        + (st.omega_pred[i] * ri + st.omega_pred[j] * rj) * perp(n);
+    let vrel =
+        st.vel_pred[i] - st.vel_pred[j] + (st.omega_pred[i] * ri + st.omega_pred[j] * rj) * perp(n);
     let vn = vrel.dot(n);
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
     let mut f = -fn_mag * n;
@@ -96,7 +96,9 @@ pub fn compute_contacts<const FRICTION: bool>(
                     .zip(hist.par_chunks_mut(PAIR_CHUNK))
                     .for_each(|((p, o), h)| {
                         for k in 0..p.len() {
-                            pair_kernel::<true>(&p[k], &mut o[k], &mut h[k], st_ref, prm, dt, inv_w);
+                            pair_kernel::<true>(
+                                &p[k], &mut o[k], &mut h[k], st_ref, prm, dt, inv_w,
+                            );
                         }
                     });
             } else {
@@ -113,7 +115,9 @@ pub fn compute_contacts<const FRICTION: bool>(
                     .for_each(|(p, o)| {
                         let mut dummy = DVec2::ZERO;
                         for k in 0..p.len() {
-                            pair_kernel::<false>(&p[k], &mut o[k], &mut dummy, st_ref, prm, dt, inv_w);
+                            pair_kernel::<false>(
+                                &p[k], &mut o[k], &mut dummy, st_ref, prm, dt, inv_w,
+                            );
                         }
                     });
             } else {

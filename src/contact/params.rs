@@ -48,7 +48,9 @@ pub fn damping_ratio_for_restitution(e: f64) -> Result<f64, String> {
     // e(ζ) decreases monotonically from 1 to 0; bisect in log ζ.
     let (mut lo, mut hi) = (1e-12f64.ln(), 1e6f64.ln());
     if no_tension_collision(hi.exp()).0 > e {
-        return Err(format!("{e} is below the smallest restitution representable"));
+        return Err(format!(
+            "{e} is below the smallest restitution representable"
+        ));
     }
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);

@@ -155,11 +155,7 @@ pub fn profiles_system(
     }
     let (mut zb, mut zt) = (0.0, 0.0);
     for w in &walls {
-        if w.bottom {
-            zb = w.z
-        } else {
-            zt = w.z
-        }
+        if w.bottom { zb = w.z } else { zt = w.z }
     }
     prof.sample(&store, 0.5 * (zb + zt), 0.5 * (zt - zb));
     if prof.samples % WRITE_EVERY_SAMPLES == 0 {

@@ -100,7 +100,10 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     }
     c.positive("walls.servo_damping", w.servo_damping)?;
     for (i, st) in w.pressure_steps.iter().enumerate() {
-        c.non_negative(&format!("walls.pressure_steps[{i}].at_strain"), st.at_strain)?;
+        c.non_negative(
+            &format!("walls.pressure_steps[{i}].at_strain"),
+            st.at_strain,
+        )?;
         c.positive(&format!("walls.pressure_steps[{i}].pressure"), st.pressure)?;
     }
     let pw = w.pressure;
@@ -260,7 +263,9 @@ fn check_forcing(
                 return Err(c.err(&format!("{base}.offset"), "must be finite"));
             }
             match z.profile {
-                Profile::Gaussian { sigma } => c.positive(&format!("{base}.profile.sigma"), sigma)?,
+                Profile::Gaussian { sigma } => {
+                    c.positive(&format!("{base}.profile.sigma"), sigma)?
+                }
                 Profile::Rectangular { width } => {
                     c.positive(&format!("{base}.profile.width"), width)?
                 }
