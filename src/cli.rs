@@ -33,7 +33,7 @@ enum Cmd {
         /// Run folder (default: runs/<scenario name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (0 = all cores).
+        /// Worker threads (0 = auto: 1 below 20 000 disks, else all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
         /// Measured shear steps (replaces the scenario's `run.strain`).
@@ -55,7 +55,7 @@ enum Cmd {
         /// Timed shear steps.
         #[arg(long, default_value_t = 20000)]
         steps: u64,
-        /// Worker threads (0 = all cores).
+        /// Worker threads (0 = auto: 1 below 20 000 disks, else all cores).
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Steps of shear before timing.

@@ -20,10 +20,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+/// With `threads: 0`, cells with fewer disks than this run on one thread.
+pub const AUTO_PARALLEL_MIN_GRAINS: usize = 20_000;
+
 /// How to run: threads, output folder, extra plugins.
 #[derive(Clone, Default)]
 pub struct SimOptions {
-    /// Worker threads for the heavy systems (0 = all cores).
+    /// Worker threads for the heavy systems (0 = auto: one thread below
+    /// [`AUTO_PARALLEL_MIN_GRAINS`] disks, all cores above).
     pub threads: usize,
     /// The run folder; `None` writes nothing (tests).
     pub out_dir: Option<PathBuf>,
@@ -234,9 +238,15 @@ impl Simulation {
                 .unwrap_or(99)
         });
         let threads = if opts.threads == 0 {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
+            // auto: below ~20 000 disks a step is too short for a second
+            // thread to pay for rayon's hand-offs (see docs/performance.md)
+            if grains.len() < AUTO_PARALLEL_MIN_GRAINS {
+                1
+            } else {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            }
         } else {
             opts.threads
         };
