@@ -61,6 +61,30 @@ enum Cmd {
         /// Steps of shear before timing.
         #[arg(long, default_value_t = 5000)]
         warmup: u64,
+        /// Tile the prepared cell K times along x (N and the width × K) and time that.
+        #[arg(long, default_value_t = 1)]
+        width_factor: usize,
+        /// Scaling measurement: time tiled cells for every `--factors` K and `--scale-threads` T.
+        #[arg(long)]
+        scale: bool,
+        /// Width factors of `--scale`.
+        #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
+        factors: Vec<usize>,
+        /// Thread counts of `--scale`.
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        scale_threads: Vec<usize>,
+        /// Timed steps of a `--scale` point: max(steps / K, min-steps).
+        #[arg(long, default_value_t = 2000)]
+        min_steps: u64,
+        /// Write the `--scale` curve as a PNG plot here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Write the reports as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Do not schedule the per-set profiler.
+        #[arg(long)]
+        no_profile: bool,
     },
 }
 
@@ -177,46 +201,52 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             steps,
             threads,
             warmup,
+            width_factor,
+            scale,
+            factors,
+            scale_threads,
+            min_steps,
+            plot,
+            json,
+            no_profile,
         } => {
             let l = load(&scenario)?;
-            let mut sim = Simulation::new(
-                &l,
-                &SimOptions {
-                    threads,
-                    out_dir: None,
-                    registry,
-                },
-            )?;
-            let stop = AtomicBool::new(false);
-            let prep = sim.prepare(&stop, &mut |_| {});
-            sim.start_shear();
-            sim.steps(warmup);
-            let builds0 = sim
-                .world
-                .resource::<crate::broad_phase::NeighborList>()
-                .builds;
-            let t0 = Instant::now();
-            sim.steps(steps);
-            let secs = t0.elapsed().as_secs_f64();
-            let n = sim.store().n_free;
-            let builds = sim
-                .world
-                .resource::<crate::broad_phase::NeighborList>()
-                .builds
-                - builds0;
-            println!(
-                "scenario={} n_grains={} threads={} steps={} wall_s={:.3} steps_per_s={:.1} particle_steps_per_s={:.4e} neighbor_builds={} (every {:.1} steps) prepare_steps={}",
-                l.scenario.name,
-                n,
-                sim.threads,
+            let opts = crate::bench::BenchOptions {
                 steps,
-                secs,
-                steps as f64 / secs,
-                n as f64 * steps as f64 / secs,
-                builds,
-                steps as f64 / builds.max(1) as f64,
-                prep.steps
-            );
+                warmup,
+                threads,
+                width_factor: width_factor.max(1),
+                profile: !no_profile,
+                registry,
+                ..Default::default()
+            };
+            let io = |e: std::io::Error, p: &PathBuf| GrainsError::Io {
+                message: format!("cannot write: {e}"),
+                path: p.display().to_string(),
+            };
+            if scale {
+                let points =
+                    crate::bench::run_scale(&l, &factors, &scale_threads, &opts, min_steps)?;
+                crate::bench::print_scale_table(&points);
+                if let Some(p) = &plot {
+                    crate::bench::plot_scale(&points, p).map_err(|m| GrainsError::Io {
+                        message: format!("cannot plot: {m}"),
+                        path: p.display().to_string(),
+                    })?;
+                    println!("plot written to {}", p.display());
+                }
+                if let Some(p) = &json {
+                    std::fs::write(p, serde_json::to_string_pretty(&points).unwrap())
+                        .map_err(|e| io(e, p))?;
+                }
+            } else {
+                let r = crate::bench::run_bench(&l, &opts)?;
+                r.print();
+                if let Some(p) = &json {
+                    std::fs::write(p, serde_json::to_string_pretty(&r).unwrap())
+                        .map_err(|e| io(e, p))?;
+                }
+            }
             Ok(())
         }
     }

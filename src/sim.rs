@@ -148,6 +148,26 @@ impl Simulation {
         Self::assemble(loaded, grains, None, opts)
     }
 
+    /// A shear cell from an already prepared state (every disk, wall grains
+    /// included, walls' centre lines at `wall_z`), in the preparation phase
+    /// with the piston servo: `grains bench --width-factor` tiles a prepared
+    /// cell with it.
+    pub fn from_packing(
+        loaded: &LoadedScenario,
+        grains: &[GrainInit],
+        wall_z: [f64; 2],
+        opts: &SimOptions,
+    ) -> Result<Self, GrainsError> {
+        Self::assemble(loaded, grains, Some(wall_z), opts)
+    }
+
+    /// Opt-in per-set profiler: timestamp systems around every step set,
+    /// accumulating into [`crate::bench::SetTimes`]. A simulation that never
+    /// calls this schedules nothing extra.
+    pub fn enable_profiler(&mut self) {
+        crate::bench::add_set_timers(&mut self.world, &mut self.schedule);
+    }
+
     fn assemble(
         loaded: &LoadedScenario,
         grains: &[GrainInit],
