@@ -48,6 +48,12 @@ enum Cmd {
         /// Scenario file (RON); the built-in default when omitted.
         scenario: Option<PathBuf>,
     },
+    /// Studies of the numerics: `study accuracy SCENARIO` (accuracy against cost).
+    Study {
+        /// Which study.
+        #[command(subcommand)]
+        what: crate::study::StudyCommand,
+    },
     /// Time a scenario's shearing steps and print particle-steps per second.
     Bench {
         /// Scenario file (RON); the built-in default when omitted.
@@ -196,6 +202,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             );
             Ok(())
         }
+        Cmd::Study { what } => crate::study::command(what, registry),
         Cmd::Bench {
             scenario,
             steps,

@@ -1,0 +1,1287 @@
+//! `grains study accuracy`: what accuracy costs in time.
+//!
+//! One scenario is run over a grid of numerical parameters — the time step
+//! dt/t_c, the contact stiffness k_n/P and the neighbour-list skin — varying
+//! **one axis at a time** around the scenario's own values (a full 3-D grid
+//! of 5 × 4 × 4 runs costs about four times as much and is out of reach on a
+//! 2-core machine in a study meant to take minutes). For each run it records
+//! the wall time and the observables a user cares about, each with a
+//! block-averaging error bar:
+//!
+//! - μ_eff = ⟨τ_top⟩ / ⟨σ_top⟩ on the top wall over the measurement;
+//! - the bulk packing fraction φ (bins more than [`BULK_MARGIN`] from the
+//!   wall grains' centre lines);
+//! - the mean contact number Z;
+//! - the velocity profile u(z) in the bulk bins;
+//! - the energy-closure error |W − ΔE − D| / W over the measurement.
+//!
+//! Each run is compared with the finest run of its axis (the smallest dt, the
+//! stiffest contact, the smallest skin): the difference Δ of each scalar, the
+//! combined standard error σ = √(σ_run² + σ_ref²), and `significant` =
+//! |Δ| > 2σ. The velocity profile is compared by the RMS difference over the
+//! bulk bins relative to V, whose noise level is √(mean_b(σ_b,run² +
+//! σ_b,ref²)) / V (the RMS a difference of pure noise would show).
+//!
+//! Error bars: the measurement is cut into [`StudyPlan::chunks`] equal
+//! chunks and every observable is evaluated per chunk; the standard error of
+//! the block means is computed for blocks of 1, 2, 4, … chunks as long as
+//! there are at least [`MIN_BLOCKS`] blocks, and the largest is kept (a block
+//! shorter than the correlation time underestimates the error; the maximum
+//! over block lengths guards against it — in the accuracy cell μ and Z
+//! decorrelate within 0.25 strain, but φ and u(z) need blocks of 2–4 strain
+//! units, see docs/accuracy.md). The block length chosen is reported, in
+//! strain units, for every observable.
+
+use crate::clock::Phase;
+use crate::error::GrainsError;
+use crate::observe::energy::EnergyBudget;
+use crate::observe::{Profiles, TimeSeries};
+use crate::plugin::PluginRegistry;
+use crate::scenario::{
+    EnergyBudgetSpec, LoadedScenario, Observable, ProfilesSpec, TimeSeriesSpec, ron_options,
+};
+use crate::sim::{SimOptions, Simulation};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// Distance (in d) from the wall grains' centre lines inside which bins are
+/// not "bulk": the rough wall and the layering it induces.
+pub const BULK_MARGIN: f64 = 3.0;
+
+/// Time between samples of the time series, profiles and energy budget, in
+/// time units (d√(ρ/P)); the sampling interval in steps follows from dt.
+pub const SAMPLE_TIME: f64 = 0.05;
+
+/// Fewest blocks a standard error is computed from.
+pub const MIN_BLOCKS: usize = 6;
+
+/// A numerical parameter varied by the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum StudyAxis {
+    /// dt / t_c.
+    Dt,
+    /// k_n / P.
+    Stiffness,
+    /// The Verlet-list skin, in d.
+    Skin,
+}
+
+impl StudyAxis {
+    /// The name used in the CSV and the plots.
+    pub fn name(self) -> &'static str {
+        match self {
+            StudyAxis::Dt => "dt_over_tc",
+            StudyAxis::Stiffness => "stiffness",
+            StudyAxis::Skin => "skin",
+        }
+    }
+
+    /// Which value of the axis is the most accurate ("finest") one.
+    pub fn finest(self, values: &[f64]) -> f64 {
+        let it = values.iter().copied();
+        match self {
+            StudyAxis::Dt | StudyAxis::Skin => it.fold(f64::INFINITY, f64::min),
+            StudyAxis::Stiffness => it.fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
+/// The values of one axis.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisPlan {
+    /// The axis.
+    pub axis: StudyAxis,
+    /// Its values (the other two axes stay at the scenario's values).
+    pub values: Vec<f64>,
+}
+
+/// What the study runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudyPlan {
+    /// The axes, each varied alone.
+    pub axes: Vec<AxisPlan>,
+    /// Overrides the scenario's warm-up strain.
+    pub warmup_strain: Option<f64>,
+    /// Overrides the scenario's measured strain.
+    pub strain: Option<f64>,
+    /// Chunks the measurement is cut into for the error bars.
+    pub chunks: usize,
+}
+
+/// `values` with `centre` added if missing, sorted ascending.
+fn with_centre(mut values: Vec<f64>, centre: f64) -> Vec<f64> {
+    if !values.iter().any(|v| same(*v, centre)) {
+        values.push(centre);
+    }
+    values.sort_by(|a, b| a.total_cmp(b));
+    values
+}
+
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+}
+
+impl StudyPlan {
+    /// The full study: dt/t_c ∈ {1/10, 1/20, 1/50, 1/100, 1/200}, k_n/P ∈
+    /// {1e3, 1e4, 1e5, 1e6}, skin ∈ {0.05, 0.1, 0.2, 0.4}, each with the
+    /// scenario's own value added if it is not in the list.
+    pub fn full(l: &LoadedScenario) -> Self {
+        let s = &l.scenario;
+        Self {
+            axes: vec![
+                AxisPlan {
+                    axis: StudyAxis::Dt,
+                    values: with_centre(vec![0.1, 0.05, 0.02, 0.01, 0.005], s.time.dt_over_tc),
+                },
+                AxisPlan {
+                    axis: StudyAxis::Stiffness,
+                    values: with_centre(vec![1e3, 1e4, 1e5, 1e6], s.contact.stiffness),
+                },
+                AxisPlan {
+                    axis: StudyAxis::Skin,
+                    values: with_centre(vec![0.05, 0.1, 0.2, 0.4], s.time.skin),
+                },
+            ],
+            warmup_strain: None,
+            strain: None,
+            chunks: 48,
+        }
+    }
+
+    /// A 3-point version of each axis (dt/t_c ∈ {1/10, 1/50, 1/100}, k_n/P ∈
+    /// {1e3, 1e4, 1e5}, skin ∈ {0.1, 0.2, 0.4}, plus the scenario's values)
+    /// with at most 1 strain unit of warm-up and 2 of measurement.
+    pub fn quick(l: &LoadedScenario) -> Self {
+        let s = &l.scenario;
+        Self {
+            axes: vec![
+                AxisPlan {
+                    axis: StudyAxis::Dt,
+                    values: with_centre(vec![0.1, 0.02, 0.01], s.time.dt_over_tc),
+                },
+                AxisPlan {
+                    axis: StudyAxis::Stiffness,
+                    values: with_centre(vec![1e3, 1e4, 1e5], s.contact.stiffness),
+                },
+                AxisPlan {
+                    axis: StudyAxis::Skin,
+                    values: with_centre(vec![0.1, 0.2, 0.4], s.time.skin),
+                },
+            ],
+            warmup_strain: Some(s.run.warmup_strain.min(1.0)),
+            strain: Some(s.run.strain.min(2.0)),
+            chunks: 24,
+        }
+    }
+}
+
+/// A value with its standard error and the block length the error used.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Measured {
+    /// Value over the whole measurement.
+    pub value: f64,
+    /// Standard error of the block means (the largest over block lengths).
+    pub error: f64,
+    /// Block length of that error, in strain units.
+    pub block_strain: f64,
+}
+
+/// The numerical parameters of one run.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct RunParams {
+    /// dt / t_c.
+    pub dt_over_tc: f64,
+    /// k_n / P.
+    pub stiffness: f64,
+    /// Skin, in d.
+    pub skin: f64,
+}
+
+impl RunParams {
+    fn key(&self) -> String {
+        format!(
+            "dt{:.4}_k{:.0e}_skin{:.3}",
+            self.dt_over_tc, self.stiffness, self.skin
+        )
+    }
+    fn same(&self, o: &RunParams) -> bool {
+        same(self.dt_over_tc, o.dt_over_tc)
+            && same(self.stiffness, o.stiffness)
+            && same(self.skin, o.skin)
+    }
+}
+
+/// What one run measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResult {
+    /// Its parameters.
+    pub params: RunParams,
+    /// A short key naming the run.
+    pub key: String,
+    /// Time step.
+    pub dt: f64,
+    /// Binary contact time of two mean grains.
+    pub tc: f64,
+    /// Steps in all phases.
+    pub steps: u64,
+    /// Steps of warm-up and measurement.
+    pub shear_steps: u64,
+    /// Neighbour-list builds.
+    pub neighbor_builds: u64,
+    /// Wall seconds of the whole run (build, compression, shear).
+    pub wall_seconds: f64,
+    /// Wall seconds of the shear phases alone.
+    pub shear_seconds: f64,
+    /// CPU seconds of the process during the run (user + system, from
+    /// `/proc/self/stat`; NaN elsewhere): the cost without the other
+    /// processes' share of the cores.
+    pub cpu_seconds: f64,
+    /// `completed`, or `failed: <watchdog message>`.
+    pub status: String,
+    /// Strain measured.
+    pub strain: f64,
+    /// Strain per chunk of the measurement.
+    pub chunk_strain: f64,
+    /// Mean gap during the measurement.
+    pub gap: f64,
+    /// μ_eff = ⟨τ_top⟩/⟨σ_top⟩.
+    pub mu: Measured,
+    /// Bulk packing fraction.
+    pub phi: Measured,
+    /// Mean contact number per mobile grain.
+    pub z: Measured,
+    /// Energy-closure error |R|/W over the measurement.
+    pub closure: Measured,
+    /// Bin centres of the velocity profile (from the cell centre).
+    pub z_bins: Vec<f64>,
+    /// u(z) per bin with its error (NaN in an empty bin).
+    pub u: Vec<Measured>,
+    /// Half gap minus [`BULK_MARGIN`]: bins with |z| + w/2 below it are bulk.
+    pub bulk_half: f64,
+    /// The per-chunk values the error bars were computed from.
+    pub per_chunk: ChunkSeries,
+}
+
+/// Per-chunk values of the observables (for checking the error bars).
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct ChunkSeries {
+    /// μ_eff per chunk.
+    pub mu: Vec<f64>,
+    /// Bulk φ per chunk.
+    pub phi: Vec<f64>,
+    /// Z per chunk.
+    pub z: Vec<f64>,
+    /// Signed R/W per chunk.
+    pub closure: Vec<f64>,
+    /// Mean gap per chunk.
+    pub gap: Vec<f64>,
+    /// u(z) per chunk (outer) and bin (inner).
+    pub u: Vec<Vec<f64>>,
+}
+
+/// The comparison of one observable with the reference run.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Difference {
+    /// run − reference (for u(z): the RMS difference over the bulk bins / V).
+    pub delta: f64,
+    /// Combined standard error (for u(z): the RMS a pure-noise difference shows).
+    pub sigma: f64,
+    /// |Δ| > 2σ.
+    pub significant: bool,
+}
+
+/// One point of an axis: its run and its differences from the axis' finest run.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudyRow {
+    /// The axis varied.
+    pub axis: StudyAxis,
+    /// The value of that axis.
+    pub value: f64,
+    /// Whether this is the axis' reference (finest) run.
+    pub reference: bool,
+    /// Index of the run in [`Study::runs`] (the scenario's own values are one
+    /// run shared by every axis).
+    pub run: usize,
+    /// Δμ_eff.
+    pub mu: Difference,
+    /// Δφ.
+    pub phi: Difference,
+    /// ΔZ.
+    pub z: Difference,
+    /// RMS of Δu(z) over the bulk bins, relative to V.
+    pub u_rms: Difference,
+    /// Δ closure error.
+    pub closure: Difference,
+}
+
+/// A finished study.
+#[derive(Debug, Clone, Serialize)]
+pub struct Study {
+    /// Scenario name.
+    pub scenario: String,
+    /// Mobile grains.
+    pub n_grains: usize,
+    /// Wall speed V.
+    pub speed: f64,
+    /// The plan.
+    pub plan: StudyPlan,
+    /// Every distinct run, in the order run.
+    pub runs: Vec<RunResult>,
+    /// One row per axis point.
+    pub rows: Vec<StudyRow>,
+    /// Wall seconds of the whole study.
+    pub wall_seconds: f64,
+}
+
+/// The scenario with one set of numerical parameters, sampling its
+/// observables every [`SAMPLE_TIME`], re-validated (t_c and dt change with
+/// the stiffness).
+pub fn variant(
+    base: &LoadedScenario,
+    p: RunParams,
+    plan: &StudyPlan,
+) -> Result<LoadedScenario, GrainsError> {
+    let mut s = base.scenario.clone();
+    s.time.dt_over_tc = p.dt_over_tc;
+    s.contact.stiffness = p.stiffness;
+    s.time.skin = p.skin;
+    if let Some(w) = plan.warmup_strain {
+        s.run.warmup_strain = w;
+    }
+    if let Some(m) = plan.strain {
+        s.run.strain = m;
+    }
+    // the study measures the closure error, it must not be stopped by it;
+    // non-finite states and overlaps still stop a run
+    s.watchdog.max_energy_closure = 1e3;
+    // soft contacts overlap more under the piston's first impact: the study
+    // measures what that costs in accuracy, so only a blow-up stops a run
+    s.watchdog.max_overlap = s.watchdog.max_overlap.max(0.25);
+    let d = crate::scenario::derive(&s)?;
+    let every = ((SAMPLE_TIME / d.dt).round() as u64).max(1);
+    s.observables = vec![
+        Observable::TimeSeries(TimeSeriesSpec { every }),
+        Observable::Profiles(ProfilesSpec {
+            every,
+            bin_width: 1.0,
+        }),
+        Observable::EnergyBudget(EnergyBudgetSpec { every }),
+    ];
+    s.name = format!("{}_{}", base.scenario.name, p.key());
+    let ron = ron_options()
+        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
+        .expect("a scenario always serialises");
+    LoadedScenario::from_str(&ron, &format!("{} [{}]", base.origin, p.key()))
+}
+
+/// Standard error `sd / √n` of the finite values of `xs` (NaN with fewer than 2).
+fn standard_error(xs: &[f64]) -> f64 {
+    let v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len() as f64;
+    if v.len() < 2 {
+        return f64::NAN;
+    }
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (var / n).sqrt()
+}
+
+/// A value with its block error: `block(a, b)` evaluates the observable on
+/// chunks `a..b` (ratios are taken of the block's sums, not averaged over
+/// chunks); blocks of 1, 2, 4, … of the `nc` chunks are tried while at least
+/// [`MIN_BLOCKS`] remain (and always single chunks), and the largest
+/// standard error is kept with its block length.
+fn measured_by(
+    value: f64,
+    nc: usize,
+    chunk_strain: f64,
+    block: &dyn Fn(usize, usize) -> f64,
+) -> Measured {
+    let mut best = (f64::NAN, 1usize);
+    let mut lv = 1;
+    while lv == 1 || nc / lv >= MIN_BLOCKS {
+        let vals: Vec<f64> = (0..nc / lv).map(|i| block(i * lv, (i + 1) * lv)).collect();
+        let e = standard_error(&vals);
+        if e.is_finite() && !(e <= best.0) {
+            best = (e, lv);
+        }
+        lv *= 2;
+    }
+    Measured {
+        value,
+        error: best.0,
+        block_strain: best.1 as f64 * chunk_strain,
+    }
+}
+
+/// User + system CPU seconds of this process so far (NaN without `/proc`).
+pub fn cpu_seconds() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // the fields after the command name, which is in parentheses
+    let Some(rest) = s.rsplit_once(')').map(|(_, r)| r) else {
+        return f64::NAN;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name
+    match (
+        f.get(11).and_then(|x| x.parse::<f64>().ok()),
+        f.get(12).and_then(|x| x.parse::<f64>().ok()),
+    ) {
+        // clock ticks of USER_HZ = 100 on Linux
+        (Some(u), Some(s)) => (u + s) / 100.0,
+        _ => f64::NAN,
+    }
+}
+
+/// Cumulative sums of the profiles, to difference at chunk boundaries.
+#[derive(Clone, Default)]
+struct ProfileSums {
+    mass: Vec<f64>,
+    momentum: Vec<f64>,
+    area: Vec<f64>,
+    samples: u64,
+}
+
+fn profile_sums(p: &Profiles) -> ProfileSums {
+    ProfileSums {
+        mass: p.mass.clone(),
+        momentum: p.momentum.clone(),
+        area: p.area.clone(),
+        samples: p.samples,
+    }
+}
+
+/// Run one variant through compression, warm-up and a measurement cut into
+/// `chunks` chunks, and evaluate the observables with their error bars.
+pub fn run_one(
+    base: &LoadedScenario,
+    p: RunParams,
+    plan: &StudyPlan,
+    registry: &PluginRegistry,
+) -> Result<RunResult, GrainsError> {
+    let t0 = Instant::now();
+    let cpu0 = cpu_seconds();
+    let l = variant(base, p, plan)?;
+    let every = l
+        .scenario
+        .observables
+        .iter()
+        .find_map(|o| match o {
+            Observable::TimeSeries(t) => Some(t.every),
+            _ => None,
+        })
+        .unwrap_or(1);
+    let mut sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 1,
+            out_dir: None,
+            registry: registry.clone(),
+        },
+    )?;
+    let stop = AtomicBool::new(false);
+    sim.prepare(&stop, &mut |_| {});
+    let t_shear = Instant::now();
+    sim.start_shear();
+    let chunks = plan.chunks.max(4) as u64;
+    // warm-up, ending on a sampling step so that the energy totals are fresh
+    let mut warm = sim.steps_for_strain(l.scenario.run.warmup_strain);
+    let end = sim.clock().step + warm;
+    warm += (every - end % every) % every;
+    sim.steps(warm);
+    let measure = sim.steps_for_strain(l.scenario.run.strain);
+    let per_chunk = measure.div_ceil(chunks).div_ceil(every).max(1) * every;
+
+    // fixed bins, symmetric about the cell centre, so that every run of the
+    // study bins alike (the observable would size them from the first sample)
+    let (b, t) = sim.walls().expect("a shear cell has walls");
+    {
+        let width = sim.store().width;
+        let half = 0.5 * l.derived.gap_estimate.max(t.z - b.z) + 4.0;
+        let mut prof = sim.world.resource_mut::<Profiles>();
+        let bw = prof.bin_width;
+        let n = 2 * (half / bw).ceil() as usize;
+        prof.z_lo = -0.5 * n as f64 * bw;
+        prof.width = width;
+        prof.mass = vec![0.0; n];
+        prof.momentum = vec![0.0; n];
+        prof.momentum2 = vec![0.0; n];
+        prof.area = vec![0.0; n];
+        prof.samples = 0;
+    }
+    sim.start_measure();
+    let strain0 = sim.clock().strain;
+    let step0 = sim.clock().step;
+    let mut prof_snap = vec![profile_sums(sim.profiles().expect("profiles"))];
+    let energy = |sim: &Simulation| {
+        sim.world
+            .get_resource::<EnergyBudget>()
+            .expect("energy budget")
+            .now
+    };
+    let mut energy_snap = vec![energy(&sim)];
+    let mut strain_snap = vec![strain0];
+    for _ in 0..chunks {
+        sim.steps(per_chunk);
+        if sim.halted().is_some() {
+            break;
+        }
+        prof_snap.push(profile_sums(sim.profiles().expect("profiles")));
+        energy_snap.push(energy(&sim));
+        strain_snap.push(sim.clock().strain);
+    }
+    let shear_seconds = t_shear.elapsed().as_secs_f64();
+    let status = match sim.halted() {
+        Some(d) => format!("failed: {}", d.message),
+        None => "completed".to_string(),
+    };
+    let nc = prof_snap.len() - 1;
+    let strain = strain_snap[nc] - strain0;
+    let chunk_strain = if nc > 0 { strain / nc as f64 } else { 0.0 };
+
+    // time series: μ and Z per chunk
+    let ts: &TimeSeries = sim.timeseries().expect("time series");
+    let rows: Vec<_> = ts
+        .rows
+        .iter()
+        .filter(|r| r.phase == Phase::Measure as u8 && r.step > step0)
+        .filter(|r| r.step <= step0 + nc as u64 * per_chunk)
+        .copied()
+        .collect();
+    let chunk_of = |step: u64| (((step - step0 - 1) / per_chunk) as usize).min(nc.max(1) - 1);
+    let mut tau = vec![0.0; nc];
+    let mut sig = vec![0.0; nc];
+    let mut zc = vec![0.0; nc];
+    let mut gaps = vec![0.0; nc];
+    let mut cnt = vec![0.0; nc];
+    for r in &rows {
+        let k = chunk_of(r.step);
+        tau[k] += r.tau_top;
+        sig[k] += r.sigma_top;
+        zc[k] += r.z_mean;
+        cnt[k] += 1.0;
+        gaps[k] += r.gap;
+    }
+    let n_rows = rows.len().max(1) as f64;
+    let gap = gaps.iter().sum::<f64>() / n_rows;
+    for (g, c) in gaps.iter_mut().zip(&cnt) {
+        *g /= c;
+    }
+    let sum = |v: &[f64], a: usize, b: usize| v[a..b].iter().sum::<f64>();
+    let mu_block = |a: usize, b: usize| (sum(&tau, a, b) / sum(&sig, a, b)).abs();
+    let z_block = |a: usize, b: usize| sum(&zc, a, b) / sum(&cnt, a, b);
+    let mu_chunks: Vec<f64> = (0..nc).map(|k| mu_block(k, k + 1)).collect();
+    let z_chunks: Vec<f64> = (0..nc).map(|k| z_block(k, k + 1)).collect();
+    let mu = measured_by(mu_block(0, nc), nc, chunk_strain, &mu_block);
+    let z = measured_by(z_block(0, nc), nc, chunk_strain, &z_block);
+
+    // profiles: u(z) per bin and bulk φ per chunk
+    let prof = sim.profiles().expect("profiles");
+    let z_bins = prof.z();
+    let bw = prof.bin_width;
+    // the same bulk bins in every run of the study (the gap estimate depends
+    // only on the grains and the width), so that φ is averaged alike
+    let bulk_half = 0.5 * l.derived.gap_estimate - BULK_MARGIN;
+    let bulk: Vec<usize> = (0..z_bins.len())
+        .filter(|&b| z_bins[b].abs() + 0.5 * bw <= bulk_half)
+        .collect();
+    let diff = |a: &ProfileSums, b: &ProfileSums| ProfileSums {
+        mass: b.mass.iter().zip(&a.mass).map(|(x, y)| x - y).collect(),
+        momentum: b
+            .momentum
+            .iter()
+            .zip(&a.momentum)
+            .map(|(x, y)| x - y)
+            .collect(),
+        area: b.area.iter().zip(&a.area).map(|(x, y)| x - y).collect(),
+        samples: b.samples - a.samples,
+    };
+    let width = prof.width;
+    let nb = z_bins.len();
+    // sums over chunks a..b from the cumulative snapshots
+    let block_sums = |a: usize, b: usize| diff(&prof_snap[a], &prof_snap[b]);
+    let phi_of = |s: &ProfileSums| {
+        let a: f64 = bulk.iter().map(|&b| s.area[b]).sum();
+        a / (s.samples.max(1) as f64 * width * bw * bulk.len().max(1) as f64)
+    };
+    let phi_block = |a: usize, b: usize| phi_of(&block_sums(a, b));
+    let phi_chunks: Vec<f64> = (0..nc).map(|k| phi_block(k, k + 1)).collect();
+    let phi = measured_by(phi_block(0, nc), nc, chunk_strain, &phi_block);
+    let u_of = |s: &ProfileSums, b: usize| {
+        if s.mass[b] > 0.0 {
+            s.momentum[b] / s.mass[b]
+        } else {
+            f64::NAN
+        }
+    };
+    let per: Vec<ProfileSums> = (0..nc).map(|k| block_sums(k, k + 1)).collect();
+    let u: Vec<Measured> = (0..nb)
+        .map(|bin| {
+            let ub = |a: usize, b: usize| {
+                let (mut m, mut q) = (0.0, 0.0);
+                for s in &per[a..b] {
+                    m += s.mass[bin];
+                    q += s.momentum[bin];
+                }
+                if m > 0.0 { q / m } else { f64::NAN }
+            };
+            measured_by(ub(0, nc), nc, chunk_strain, &ub)
+        })
+        .collect();
+
+    // energy closure: signed R/W per block, |R/W| over the measurement
+    let closure_block = |a: usize, b: usize| {
+        let (w, r) = energy_snap[b].window(&energy_snap[a]);
+        if w != 0.0 { r / w } else { f64::NAN }
+    };
+    let rel: Vec<f64> = (0..nc).map(|k| closure_block(k, k + 1)).collect();
+    let closure = measured_by(
+        energy_snap[nc].closure(&energy_snap[0]),
+        nc,
+        chunk_strain,
+        &closure_block,
+    );
+    let per_chunk = ChunkSeries {
+        mu: mu_chunks,
+        phi: phi_chunks,
+        z: z_chunks,
+        closure: rel,
+        gap: gaps,
+        u: per
+            .iter()
+            .map(|s| (0..z_bins.len()).map(|b| u_of(s, b)).collect())
+            .collect(),
+    };
+
+    let clock = sim.clock();
+    Ok(RunResult {
+        params: p,
+        key: p.key(),
+        dt: l.derived.dt,
+        tc: l.derived.tc,
+        steps: clock.step,
+        shear_steps: clock.step - (step0 - warm),
+        neighbor_builds: sim
+            .world
+            .resource::<crate::broad_phase::NeighborList>()
+            .builds,
+        wall_seconds: t0.elapsed().as_secs_f64(),
+        shear_seconds,
+        cpu_seconds: cpu_seconds() - cpu0,
+        status,
+        strain,
+        chunk_strain,
+        gap,
+        mu,
+        phi,
+        z,
+        closure,
+        z_bins,
+        u,
+        bulk_half,
+        per_chunk,
+    })
+}
+
+fn scalar_diff(run: &Measured, reference: &Measured, same_run: bool) -> Difference {
+    if same_run {
+        return Difference::default();
+    }
+    let delta = run.value - reference.value;
+    let sigma = (run.error.powi(2) + reference.error.powi(2)).sqrt();
+    Difference {
+        delta,
+        sigma,
+        significant: delta.abs() > 2.0 * sigma,
+    }
+}
+
+/// The RMS difference of u(z) over the bins that are bulk in both runs,
+/// relative to V, with the RMS that noise alone would give.
+pub fn profile_diff(run: &RunResult, reference: &RunResult, speed: f64) -> Difference {
+    if run.params.same(&reference.params) {
+        return Difference::default();
+    }
+    let half = run.bulk_half.min(reference.bulk_half);
+    let (mut s2, mut n2, mut n) = (0.0f64, 0.0f64, 0.0f64);
+    for (b, &zb) in run.z_bins.iter().enumerate() {
+        let Some(rb) = reference.z_bins.iter().position(|&z| (z - zb).abs() < 1e-9) else {
+            continue;
+        };
+        if zb.abs() + 0.5 <= half {
+            let (a, r) = (run.u[b], reference.u[rb]);
+            if a.value.is_finite() && r.value.is_finite() {
+                s2 += (a.value - r.value).powi(2);
+                n2 += a.error.powi(2) + r.error.powi(2);
+                n += 1.0;
+            }
+        }
+    }
+    let v = speed.abs().max(f64::MIN_POSITIVE);
+    let delta = (s2 / n.max(1.0)).sqrt() / v;
+    let sigma = (n2 / n.max(1.0)).sqrt() / v;
+    Difference {
+        delta,
+        sigma,
+        significant: delta > 2.0 * sigma,
+    }
+}
+
+/// Run the study: every distinct run of the plan once (the scenario's own
+/// values are shared by the three axes), then compare each axis' runs with
+/// its finest. `log` receives one line per run.
+pub fn run_study(
+    base: &LoadedScenario,
+    plan: &StudyPlan,
+    registry: &PluginRegistry,
+    log: &mut dyn FnMut(&str),
+) -> Result<Study, GrainsError> {
+    let t0 = Instant::now();
+    let s = &base.scenario;
+    let centre = RunParams {
+        dt_over_tc: s.time.dt_over_tc,
+        stiffness: s.contact.stiffness,
+        skin: s.time.skin,
+    };
+    let at = |axis: StudyAxis, v: f64| {
+        let mut p = centre;
+        match axis {
+            StudyAxis::Dt => p.dt_over_tc = v,
+            StudyAxis::Stiffness => p.stiffness = v,
+            StudyAxis::Skin => p.skin = v,
+        }
+        p
+    };
+    let mut todo: Vec<RunParams> = Vec::new();
+    for a in &plan.axes {
+        for &v in &a.values {
+            let p = at(a.axis, v);
+            if !todo.iter().any(|q| q.same(&p)) {
+                todo.push(p);
+            }
+        }
+    }
+    let mut runs: Vec<RunResult> = Vec::new();
+    for (i, p) in todo.iter().enumerate() {
+        log(&format!(
+            "[{}/{}] dt/t_c = {}, k_n/P = {:.0e}, skin = {} ...",
+            i + 1,
+            todo.len(),
+            p.dt_over_tc,
+            p.stiffness,
+            p.skin
+        ));
+        let r = run_one(base, *p, plan, registry)?;
+        log(&format!(
+            "        {:.1} s ({} steps), mu = {:.4} ± {:.4}, phi = {:.4} ± {:.4}, Z = {:.3} ± {:.3}, closure = {:.2e} ± {:.1e}, {}",
+            r.wall_seconds,
+            r.steps,
+            r.mu.value,
+            r.mu.error,
+            r.phi.value,
+            r.phi.error,
+            r.z.value,
+            r.z.error,
+            r.closure.value,
+            r.closure.error,
+            r.status
+        ));
+        runs.push(r);
+    }
+    let find = |p: &RunParams| runs.iter().position(|r| r.params.same(p)).unwrap();
+    let mut rows = Vec::new();
+    for a in &plan.axes {
+        let fine = at(a.axis, a.axis.finest(&a.values));
+        let ri = find(&fine);
+        for &v in &a.values {
+            let i = find(&at(a.axis, v));
+            let (r, f) = (&runs[i], &runs[ri]);
+            let same_run = i == ri;
+            rows.push(StudyRow {
+                axis: a.axis,
+                value: v,
+                reference: same_run,
+                run: i,
+                mu: scalar_diff(&r.mu, &f.mu, same_run),
+                phi: scalar_diff(&r.phi, &f.phi, same_run),
+                z: scalar_diff(&r.z, &f.z, same_run),
+                u_rms: profile_diff(r, f, s.walls.speed),
+                closure: scalar_diff(&r.closure, &f.closure, same_run),
+            });
+        }
+    }
+    Ok(Study {
+        scenario: s.name.clone(),
+        n_grains: s.grains.count,
+        speed: s.walls.speed,
+        plan: plan.clone(),
+        runs,
+        rows,
+        wall_seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The CSV columns, in order.
+pub const CSV_COLUMNS: &[&str] = &[
+    "axis",
+    "value",
+    "reference",
+    "run",
+    "dt_over_tc",
+    "stiffness",
+    "skin",
+    "dt",
+    "tc",
+    "steps",
+    "shear_steps",
+    "neighbor_builds",
+    "wall_seconds",
+    "shear_seconds",
+    "cpu_seconds",
+    "status",
+    "strain",
+    "gap",
+    "mu",
+    "mu_err",
+    "mu_block_strain",
+    "d_mu",
+    "d_mu_sigma",
+    "mu_significant",
+    "phi",
+    "phi_err",
+    "phi_block_strain",
+    "d_phi",
+    "d_phi_sigma",
+    "phi_significant",
+    "z",
+    "z_err",
+    "z_block_strain",
+    "d_z",
+    "d_z_sigma",
+    "z_significant",
+    "u_rms_over_v",
+    "u_noise_over_v",
+    "u_significant",
+    "closure",
+    "closure_err",
+    "closure_block_strain",
+    "d_closure",
+    "d_closure_sigma",
+    "closure_significant",
+];
+
+/// The study as CSV text: a header, then one row per axis point.
+pub fn csv(study: &Study) -> String {
+    let mut s = format!(
+        "# grains study accuracy: {} ({} grains, V = {}); errors against the finest run of each axis; sigma = combined standard error of block means; significant = |d| > 2 sigma\n",
+        study.scenario, study.n_grains, study.speed
+    );
+    s.push_str(&CSV_COLUMNS.join(","));
+    s.push('\n');
+    for row in &study.rows {
+        let r = &study.runs[row.run];
+        let m = |x: &Measured| format!("{:.6e},{:.3e},{:.4}", x.value, x.error, x.block_strain);
+        let d = |x: &Difference| format!("{:.6e},{:.3e},{}", x.delta, x.sigma, x.significant);
+        let fields = [
+            row.axis.name().to_string(),
+            format!("{}", row.value),
+            row.reference.to_string(),
+            r.key.clone(),
+            format!("{}", r.params.dt_over_tc),
+            format!("{}", r.params.stiffness),
+            format!("{}", r.params.skin),
+            format!("{:.6e}", r.dt),
+            format!("{:.6e}", r.tc),
+            r.steps.to_string(),
+            r.shear_steps.to_string(),
+            r.neighbor_builds.to_string(),
+            format!("{:.3}", r.wall_seconds),
+            format!("{:.3}", r.shear_seconds),
+            format!("{:.2}", r.cpu_seconds),
+            r.status.replace(',', ";"),
+            format!("{:.4}", r.strain),
+            format!("{:.4}", r.gap),
+            m(&r.mu),
+            d(&row.mu),
+            m(&r.phi),
+            d(&row.phi),
+            m(&r.z),
+            d(&row.z),
+            d(&row.u_rms),
+            m(&r.closure),
+            d(&row.closure),
+        ];
+        s.push_str(&fields.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+fn io_err(e: impl std::fmt::Display, p: &Path) -> GrainsError {
+    GrainsError::Io {
+        message: format!("cannot write: {e}"),
+        path: p.display().to_string(),
+    }
+}
+
+/// Write `accuracy.csv`, `accuracy.json` (every run, with its u(z)) and the
+/// plots into `dir`; returns the files written.
+pub fn write_outputs(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, GrainsError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(e, dir))?;
+    let mut out = Vec::new();
+    let p = dir.join("accuracy.csv");
+    std::fs::write(&p, csv(study)).map_err(|e| io_err(e, &p))?;
+    out.push(p);
+    let p = dir.join("accuracy.json");
+    std::fs::write(&p, serde_json::to_string_pretty(study).unwrap()).map_err(|e| io_err(e, &p))?;
+    out.push(p);
+    let p = dir.join("accuracy_pareto.png");
+    plot(study, &p).map_err(|m| io_err(m, &p))?;
+    out.push(p);
+    Ok(out)
+}
+
+static FONT: std::sync::Once = std::sync::Once::new();
+
+/// Register the bundled DejaVu Sans as "sans-serif" (once per process).
+fn ensure_font() {
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            plotters::style::FontStyle::Normal,
+            include_bytes!("../assets/fonts/DejaVuSans.ttf"),
+        );
+    });
+}
+
+/// A point of a plot: wall time, value, error bar half-width, axis, label.
+struct Pt {
+    t: f64,
+    y: f64,
+    e: f64,
+    axis: StudyAxis,
+    label: String,
+}
+
+/// The lower-left envelope of `pts`: the runs no faster run beats.
+fn pareto(pts: &[Pt]) -> Vec<(f64, f64)> {
+    let mut idx: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].y.is_finite()).collect();
+    idx.sort_by(|&a, &b| pts[a].t.total_cmp(&pts[b].t));
+    let mut best = f64::INFINITY;
+    let mut front = Vec::new();
+    for i in idx {
+        if pts[i].y < best {
+            best = pts[i].y;
+            front.push((pts[i].t, pts[i].y));
+        }
+    }
+    front
+}
+
+fn label(axis: StudyAxis, v: f64) -> String {
+    match axis {
+        StudyAxis::Dt => format!("1/{:.0}", 1.0 / v),
+        StudyAxis::Stiffness => format!("{v:.0e}"),
+        StudyAxis::Skin => format!("{v}"),
+    }
+}
+
+/// Draw the accuracy-against-cost plots (one panel per observable: |Δ|
+/// against wall seconds, error bars ±2σ, the Pareto front dashed) into a PNG.
+pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    ensure_font();
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let root = BitMapBackend::new(path, (1500, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root
+        .titled(
+            &format!(
+                "grains study accuracy — {} ({} grains, V = {}): error vs wall time, bars ±2σ, dashed: Pareto front",
+                study.scenario, study.n_grains, study.speed
+            ),
+            ("sans-serif", 20),
+        )
+        .map_err(|x| e(&x))?;
+    let panels = root.split_evenly((2, 3));
+    let colours = |a: StudyAxis| match a {
+        StudyAxis::Dt => RGBColor(31, 119, 180),
+        StudyAxis::Stiffness => RGBColor(214, 39, 40),
+        StudyAxis::Skin => RGBColor(44, 160, 44),
+    };
+    type Get = fn(&StudyRow, &RunResult) -> (f64, f64);
+    let specs: [(&str, bool, Get); 5] = [
+        ("|Δμ_eff|", false, |r, _| (r.mu.delta.abs(), r.mu.sigma)),
+        ("|Δφ| (bulk)", false, |r, _| {
+            (r.phi.delta.abs(), r.phi.sigma)
+        }),
+        ("|ΔZ|", false, |r, _| (r.z.delta.abs(), r.z.sigma)),
+        ("RMS Δu(z) / V (bulk)", false, |r, _| {
+            (r.u_rms.delta, r.u_rms.sigma)
+        }),
+        ("energy-closure error", true, |_, run| {
+            (run.closure.value, run.closure.error)
+        }),
+    ];
+    let tmin = study
+        .runs
+        .iter()
+        .map(|r| r.wall_seconds)
+        .fold(f64::INFINITY, f64::min);
+    let tmax = study
+        .runs
+        .iter()
+        .map(|r| r.wall_seconds)
+        .fold(0.0, f64::max);
+    let xr = (tmin / 1.3)..(tmax * 1.3);
+    for (k, (name, log, get)) in specs.iter().enumerate() {
+        let pts: Vec<Pt> = study
+            .rows
+            .iter()
+            .filter(|row| !(row.reference && !*log))
+            .map(|row| {
+                let run = &study.runs[row.run];
+                let (y, s) = get(row, run);
+                Pt {
+                    t: run.wall_seconds,
+                    y,
+                    e: 2.0 * s,
+                    axis: row.axis,
+                    label: label(row.axis, row.value),
+                }
+            })
+            .filter(|p| p.y.is_finite())
+            .collect();
+        let area = &panels[k];
+        let ymax = pts
+            .iter()
+            .map(|p| p.y + if p.e.is_finite() { p.e } else { 0.0 })
+            .fold(0.0, f64::max)
+            .max(1e-12)
+            * 1.15;
+        let mut cb = ChartBuilder::on(area);
+        cb.caption(*name, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70);
+        if *log {
+            let ymin = pts
+                .iter()
+                .map(|p| p.y)
+                .filter(|y| *y > 0.0)
+                .fold(f64::INFINITY, f64::min)
+                .min(ymax)
+                / 3.0;
+            let mut chart = cb
+                .build_cartesian_2d(xr.clone().log_scale(), (ymin..ymax * 2.0).log_scale())
+                .map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .x_desc("wall seconds per run")
+                .y_label_formatter(&|y| format!("{y:.0e}"))
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|x| e(&x))?;
+            for p in &pts {
+                let c = colours(p.axis);
+                let lo = (p.y - p.e).max(ymin);
+                if p.e.is_finite() {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(p.t, lo), (p.t, p.y + p.e)],
+                            c.stroke_width(1),
+                        )))
+                        .map_err(|x| e(&x))?;
+                }
+                chart
+                    .draw_series(std::iter::once(Circle::new((p.t, p.y), 4, c.filled())))
+                    .map_err(|x| e(&x))?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        p.label.clone(),
+                        (p.t, p.y),
+                        ("sans-serif", 12).into_font().color(&c),
+                    )))
+                    .map_err(|x| e(&x))?;
+            }
+            let front = pareto(&pts);
+            chart
+                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
+                .map_err(|x| e(&x))?;
+        } else {
+            let mut chart = cb
+                .build_cartesian_2d(xr.clone().log_scale(), 0.0..ymax)
+                .map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .x_desc("wall seconds per run")
+                .y_label_formatter(&|y| format!("{y:.2e}"))
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|x| e(&x))?;
+            for p in &pts {
+                let c = colours(p.axis);
+                if p.e.is_finite() {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(p.t, (p.y - p.e).max(0.0)), (p.t, p.y + p.e)],
+                            c.stroke_width(1),
+                        )))
+                        .map_err(|x| e(&x))?;
+                }
+                chart
+                    .draw_series(std::iter::once(Circle::new((p.t, p.y), 4, c.filled())))
+                    .map_err(|x| e(&x))?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        p.label.clone(),
+                        (p.t, p.y),
+                        ("sans-serif", 12).into_font().color(&c),
+                    )))
+                    .map_err(|x| e(&x))?;
+            }
+            let front = pareto(&pts);
+            chart
+                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
+                .map_err(|x| e(&x))?;
+        }
+    }
+    // legend panel
+    let legend = &panels[5];
+    let mut y = 40;
+    for (a, txt) in [
+        (
+            StudyAxis::Dt,
+            "dt/t_c varied (k_n/P, skin at the scenario's)",
+        ),
+        (
+            StudyAxis::Stiffness,
+            "k_n/P varied (dt/t_c, skin at the scenario's)",
+        ),
+        (
+            StudyAxis::Skin,
+            "skin varied (physics unchanged: cost only)",
+        ),
+    ] {
+        let c = colours(a);
+        legend
+            .draw(&Circle::new((30, y), 6, c.filled()))
+            .map_err(|x| e(&x))?;
+        legend
+            .draw(&Text::new(txt, (45, y - 8), ("sans-serif", 16)))
+            .map_err(|x| e(&x))?;
+        y += 32;
+    }
+    for txt in [
+        "errors against the finest run of each axis".to_string(),
+        "(smallest dt, stiffest contact, smallest skin);".to_string(),
+        "bars: ±2σ, σ = combined block-mean standard error;".to_string(),
+        "u(z): bar = RMS that pure noise would give;".to_string(),
+        "closure: the value itself, not a difference".to_string(),
+        format!("study wall time {:.0} s", study.wall_seconds),
+    ] {
+        legend
+            .draw(&Text::new(txt, (20, y - 8), ("sans-serif", 15)))
+            .map_err(|x| e(&x))?;
+        y += 24;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// Print the study as a table, one line per axis point.
+pub fn print_table(study: &Study) {
+    println!(
+        "{:<11} {:>8} {:>8} {:>10} {:>21} {:>21} {:>19} {:>19} {:>11}",
+        "axis",
+        "value",
+        "wall_s",
+        "steps",
+        "d_mu (±σ)",
+        "d_phi (±σ)",
+        "d_Z (±σ)",
+        "u_rms/V (noise)",
+        "closure"
+    );
+    for row in &study.rows {
+        let r = &study.runs[row.run];
+        let f = |d: &Difference| {
+            format!(
+                "{:+.1e}±{:.1e}{}",
+                d.delta,
+                d.sigma,
+                if d.significant { "*" } else { " " }
+            )
+        };
+        println!(
+            "{:<11} {:>8} {:>8.1} {:>10} {:>21} {:>21} {:>19} {:>19} {:>11.2e}",
+            row.axis.name(),
+            label(row.axis, row.value),
+            r.wall_seconds,
+            r.steps,
+            f(&row.mu),
+            f(&row.phi),
+            f(&row.z),
+            f(&row.u_rms),
+            r.closure.value
+        );
+    }
+    println!("(* = significant: |d| > 2σ; errors against the finest run of each axis)");
+}
+
+/// The studies `grains study` runs.
+#[derive(clap::Subcommand, Debug, Clone)]
+pub enum StudyCommand {
+    /// Accuracy against cost: vary dt/t_c, k_n/P and the skin one at a time,
+    /// report wall time and the error of μ_eff, φ, Z, u(z) and the energy
+    /// closure against the finest run of each axis, with error bars.
+    Accuracy {
+        /// Scenario file (RON), e.g. scenarios/accuracy_cell.ron.
+        scenario: PathBuf,
+        /// Output folder (default: runs/accuracy_<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// 3 points per axis and at most 1 + 2 strain units (about 2 minutes on the accuracy cell).
+        #[arg(long)]
+        quick: bool,
+    },
+}
+
+/// Run a `grains study` command.
+pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), GrainsError> {
+    match what {
+        StudyCommand::Accuracy {
+            scenario,
+            out,
+            quick,
+        } => {
+            let l = LoadedScenario::from_file(&scenario)?;
+            let plan = if quick {
+                StudyPlan::quick(&l)
+            } else {
+                StudyPlan::full(&l)
+            };
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("accuracy_{}", l.scenario.name))
+            });
+            eprintln!(
+                "grains study accuracy: {} ({} grains), {} axes varied one at a time -> {}",
+                l.origin,
+                l.scenario.grains.count,
+                plan.axes.len(),
+                out.display()
+            );
+            let study = run_study(&l, &plan, &registry, &mut |m| eprintln!("{m}"))?;
+            print_table(&study);
+            for p in write_outputs(&study, &out)? {
+                println!("wrote {}", p.display());
+            }
+            println!("study wall time {:.1} s", study.wall_seconds);
+            Ok(())
+        }
+    }
+}
