@@ -281,6 +281,19 @@ pub struct ChunkSeries {
     pub u: Vec<Vec<f64>>,
 }
 
+impl RunResult {
+    /// The cost the plots use: CPU seconds where measured (the wall time
+    /// of a run on an idle core; on a shared machine the wall time also
+    /// holds the other processes' share), else wall seconds.
+    pub fn cost_seconds(&self) -> f64 {
+        if self.cpu_seconds.is_finite() && self.cpu_seconds > 0.0 {
+            self.cpu_seconds
+        } else {
+            self.wall_seconds
+        }
+    }
+}
+
 /// The comparison of one observable with the reference run.
 #[derive(Debug, Clone, Copy, Serialize, Default)]
 pub struct Difference {
@@ -982,6 +995,16 @@ fn pareto(pts: &[Pt]) -> Vec<(f64, f64)> {
     front
 }
 
+fn seconds_label(x: f64) -> String {
+    if x >= 10.0 {
+        format!("{x:.0}")
+    } else if x >= 1.0 {
+        format!("{x:.1}")
+    } else {
+        format!("{x:.2}")
+    }
+}
+
 fn label(axis: StudyAxis, v: f64) -> String {
     match axis {
         StudyAxis::Dt => format!("1/{:.0}", 1.0 / v),
@@ -991,7 +1014,7 @@ fn label(axis: StudyAxis, v: f64) -> String {
 }
 
 /// Draw the accuracy-against-cost plots (one panel per observable: |Δ|
-/// against wall seconds, error bars ±2σ, the Pareto front dashed) into a PNG.
+/// against the run time of [`RunResult::cost_seconds`], error bars ±2σ, the Pareto front dashed) into a PNG.
 pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
     ensure_font();
@@ -1001,7 +1024,7 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
     let root = root
         .titled(
             &format!(
-                "grains study accuracy — {} ({} grains, V = {}): error vs wall time, bars ±2σ, dashed: Pareto front",
+                "grains study accuracy — {} ({} grains, V = {}): error vs run time, bars ±2σ, dashed: Pareto front",
                 study.scenario, study.n_grains, study.speed
             ),
             ("sans-serif", 20),
@@ -1030,12 +1053,12 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
     let tmin = study
         .runs
         .iter()
-        .map(|r| r.wall_seconds)
+        .map(|r| r.cost_seconds())
         .fold(f64::INFINITY, f64::min);
     let tmax = study
         .runs
         .iter()
-        .map(|r| r.wall_seconds)
+        .map(|r| r.cost_seconds())
         .fold(0.0, f64::max);
     let xr = (tmin / 1.3)..(tmax * 1.3);
     for (k, (name, log, get)) in specs.iter().enumerate() {
@@ -1047,7 +1070,7 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
                 let run = &study.runs[row.run];
                 let (y, s) = get(row, run);
                 Pt {
-                    t: run.wall_seconds,
+                    t: run.cost_seconds(),
                     y,
                     e: 2.0 * s,
                     axis: row.axis,
@@ -1081,7 +1104,10 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
                 .map_err(|x| e(&x))?;
             chart
                 .configure_mesh()
-                .x_desc("wall seconds per run")
+                .x_desc("run time on one core: CPU seconds per run")
+                .x_labels(8)
+                .x_label_formatter(&|x| seconds_label(*x))
+                .light_line_style(WHITE)
                 .y_label_formatter(&|y| format!("{y:.0e}"))
                 .label_style(("sans-serif", 13))
                 .draw()
@@ -1098,14 +1124,15 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
                         .map_err(|x| e(&x))?;
                 }
                 chart
-                    .draw_series(std::iter::once(Circle::new((p.t, p.y), 4, c.filled())))
-                    .map_err(|x| e(&x))?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        p.label.clone(),
-                        (p.t, p.y),
-                        ("sans-serif", 12).into_font().color(&c),
-                    )))
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((p.t, p.y))
+                            + Circle::new((0, 0), 4, c.filled())
+                            + Text::new(
+                                p.label.clone(),
+                                (6, -14),
+                                ("sans-serif", 13).into_font().color(&c),
+                            ),
+                    ))
                     .map_err(|x| e(&x))?;
             }
             let front = pareto(&pts);
@@ -1118,7 +1145,10 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
                 .map_err(|x| e(&x))?;
             chart
                 .configure_mesh()
-                .x_desc("wall seconds per run")
+                .x_desc("run time on one core: CPU seconds per run")
+                .x_labels(8)
+                .x_label_formatter(&|x| seconds_label(*x))
+                .light_line_style(WHITE)
                 .y_label_formatter(&|y| format!("{y:.2e}"))
                 .label_style(("sans-serif", 13))
                 .draw()
@@ -1134,14 +1164,15 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
                         .map_err(|x| e(&x))?;
                 }
                 chart
-                    .draw_series(std::iter::once(Circle::new((p.t, p.y), 4, c.filled())))
-                    .map_err(|x| e(&x))?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        p.label.clone(),
-                        (p.t, p.y),
-                        ("sans-serif", 12).into_font().color(&c),
-                    )))
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((p.t, p.y))
+                            + Circle::new((0, 0), 4, c.filled())
+                            + Text::new(
+                                p.label.clone(),
+                                (6, -14),
+                                ("sans-serif", 13).into_font().color(&c),
+                            ),
+                    ))
                     .map_err(|x| e(&x))?;
             }
             let front = pareto(&pts);
