@@ -263,6 +263,8 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
         match o {
             Observable::TimeSeries(t) => v.push(Box::new(TimeSeriesPlugin(t.every))),
             Observable::Profiles(p) => v.push(Box::new(ProfilesPlugin(p.every, p.bin_width))),
+            Observable::Rheology(r) => v.push(Box::new(RheologyPlugin(r.clone()))),
+            Observable::ShearRateField(g) => v.push(Box::new(ShearRateFieldPlugin(g.clone()))),
         }
     }
     v
@@ -308,4 +310,58 @@ pub fn spawn_walls(world: &mut World, z: [f64; 2]) -> [Entity; 2] {
         ))
         .id();
     [b, t]
+}
+
+/// The rheology profiles observable (`observe::rheology`).
+pub struct RheologyPlugin(pub crate::scenario::RheologySpec);
+impl SimPlugin for RheologyPlugin {
+    fn name(&self) -> String {
+        "rheology".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let s = b.scenario;
+        let mu_c = match (self.0.mu_c, &self.0.mu_c_file) {
+            (Some(m), _) => Some(m),
+            (None, Some(p)) => Some(crate::observe::rheology::read_mu_c(p).map_err(|m| {
+                GrainsError::Io {
+                    message: m,
+                    path: p.clone(),
+                }
+            })?),
+            (None, None) => None,
+        };
+        let mu_p = if s.contact.tangential_ratio > 0.0 {
+            s.contact.friction
+        } else {
+            0.0
+        };
+        let r = crate::observe::Rheology::new(
+            self.0.clone(),
+            mu_c,
+            mu_p,
+            s.grains.diameter,
+            s.grains.density,
+            b.out_dir.as_deref(),
+        );
+        b.insert_resource(r);
+        b.add_system(StepSet::Observe, crate::observe::rheology::rheology_system);
+        Ok(())
+    }
+}
+
+/// The local shear-rate field Γ̇ observable (`observe::gammadot`).
+pub struct ShearRateFieldPlugin(pub crate::scenario::ShearRateFieldSpec);
+impl SimPlugin for ShearRateFieldPlugin {
+    fn name(&self) -> String {
+        "shear_rate_field".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let g = crate::observe::ShearRateField::new(self.0.clone(), b.out_dir.as_deref());
+        b.insert_resource(g);
+        b.add_system(
+            StepSet::Observe,
+            crate::observe::gammadot::shear_rate_field_system,
+        );
+        Ok(())
+    }
 }

@@ -1,8 +1,17 @@
 //! Observables: each is a resource plus a system in the `Observe` set, added
 //! only when the scenario asks for it, writing its CSV as the run goes.
 
+pub mod blocks;
+pub mod fits;
+pub mod gammadot;
+pub mod network;
+pub mod plot;
 pub mod profiles;
+pub mod rheology;
+pub mod stress;
 pub mod timeseries;
 
+pub use gammadot::ShearRateField;
 pub use profiles::{Profiles, disk_area_below};
+pub use rheology::{Rheology, RheologyResult};
 pub use timeseries::{TimeRow, TimeSeries};

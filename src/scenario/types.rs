@@ -388,6 +388,15 @@ pub enum Observable {
     TimeSeries(TimeSeriesSpec),
     /// Time-averaged u(z) and φ(z) across the gap during the measurement.
     Profiles(ProfilesSpec),
+    /// The paper's profiles across the gap with block-averaging error bars:
+    /// stress tensor (kinetic + contact), u, γ̇, I, τ/P, Y, φ, contact number
+    /// Z (with and without rattlers), sliding fraction ζ, δZ, and the fits
+    /// (see `observe::rheology`).
+    Rheology(RheologySpec),
+    /// The local shear-rate field Γ̇ of the supplement: space-time diagram on
+    /// the central line, time series of ⟨Γ̇⟩ and δΓ̇ and their PDFs (see
+    /// `observe::gammadot`).
+    ShearRateField(ShearRateFieldSpec),
 }
 
 /// Settings of the time series.
@@ -436,4 +445,100 @@ pub struct PluginSpec {
 
 fn unit_value() -> ron::Value {
     ron::Value::Unit
+}
+
+/// Settings of the rheology profiles (`observe::rheology`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct RheologySpec {
+    /// Sample every this many steps (during the measurement only).
+    pub every: u64,
+    /// Bin width in z, in d.
+    pub bin_width: f64,
+    /// Block averaging keeps between `blocks` and `2·blocks − 1` blocks of
+    /// equal length (the length doubles as the run goes).
+    pub blocks: usize,
+    /// Critical (dynamical) friction μ_c of Y = τ/(μ_c P); `None` leaves Y,
+    /// γ̇_b and the relaxation fit out.
+    pub mu_c: Option<f64>,
+    /// A file holding μ_c (a single number, `#` comments allowed), read at
+    /// start; used when `mu_c` is not given.
+    pub mu_c_file: Option<String>,
+    /// Width (in d) of the Gaussian-weighted local linear fit of u(z) that
+    /// gives γ̇(z).
+    pub smoothing: f64,
+    /// A contact slides when |f_t| ≥ (1 − tolerance) μ_p f_n.
+    pub sliding_tolerance: f64,
+    /// Distance (in d) from each wall's grain centre line left out of the fits.
+    pub fit_margin: f64,
+    /// Rewrite the outputs every this many samples.
+    pub write_every: u64,
+}
+
+impl Default for RheologySpec {
+    fn default() -> Self {
+        Self {
+            every: 20,
+            bin_width: 1.0,
+            blocks: 10,
+            mu_c: None,
+            mu_c_file: None,
+            smoothing: 1.0,
+            sliding_tolerance: 1.0e-6,
+            fit_margin: 2.0,
+            write_every: 500,
+        }
+    }
+}
+
+/// Settings of the local shear-rate field Γ̇ (`observe::gammadot`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ShearRateFieldSpec {
+    /// Sample every this many steps (during the measurement only).
+    pub every: u64,
+    /// Width δ of the Gaussian weight, in d (the paper: δ = d).
+    pub delta: f64,
+    /// Neighbours farther than `cutoff · δ` are left out.
+    pub cutoff: f64,
+    /// Full thickness (in d) of the band around the central line whose grains
+    /// make the space-time diagram.
+    pub band: f64,
+    /// Width (in d) of the x bins of the space-time diagram.
+    pub x_bin: f64,
+    /// ⟨Γ̇⟩ and δΓ̇ are taken over the grains farther than this (in d) from
+    /// both walls' grain centre lines (the whole packing without walls).
+    pub bulk_margin: f64,
+    /// The reference shear rate γ̇ that scales the outputs; `None` uses the
+    /// time average of ⟨Γ̇⟩.
+    pub gamma_ref: Option<f64>,
+    /// The colour scale of the space-time image spans ±this · γ̇ (paper: 40).
+    pub colour_range: f64,
+    /// δΓ̇ is also histogrammed over the times where |⟨Γ̇⟩| ≥ this · γ̇ (paper: 5).
+    pub event_threshold: f64,
+    /// Bins of each PDF.
+    pub pdf_bins: usize,
+    /// Blocks for the error bars of the scalars.
+    pub blocks: usize,
+    /// Rewrite the outputs every this many samples.
+    pub write_every: u64,
+}
+
+impl Default for ShearRateFieldSpec {
+    fn default() -> Self {
+        Self {
+            every: 20,
+            delta: 1.0,
+            cutoff: 3.0,
+            band: 1.0,
+            x_bin: 1.0,
+            bulk_margin: 3.0,
+            gamma_ref: None,
+            colour_range: 40.0,
+            event_threshold: 5.0,
+            pdf_bins: 40,
+            blocks: 10,
+            write_every: 500,
+        }
+    }
 }

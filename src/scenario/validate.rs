@@ -188,6 +188,61 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
                 }
                 c.positive(&format!("observables[{i}].bin_width"), p.bin_width)?;
             }
+            Observable::Rheology(r) => {
+                let f = |n: &str| format!("observables[{i}].{n}");
+                if r.every == 0 {
+                    return Err(c.err(&f("every"), "must be at least 1"));
+                }
+                if r.write_every == 0 {
+                    return Err(c.err(&f("write_every"), "must be at least 1"));
+                }
+                if r.blocks < 2 {
+                    return Err(c.err(&f("blocks"), "must be at least 2"));
+                }
+                c.positive(&f("bin_width"), r.bin_width)?;
+                c.positive(&f("smoothing"), r.smoothing)?;
+                c.non_negative(&f("fit_margin"), r.fit_margin)?;
+                if !(r.sliding_tolerance >= 0.0 && r.sliding_tolerance < 1.0) {
+                    return Err(c.err(
+                        &f("sliding_tolerance"),
+                        format!("must be in [0, 1), got {}", r.sliding_tolerance),
+                    ));
+                }
+                if let Some(m) = r.mu_c {
+                    c.positive(&f("mu_c"), m)?;
+                }
+                if r.mu_c.is_none() {
+                    if let Some(path) = &r.mu_c_file {
+                        crate::observe::rheology::read_mu_c(path)
+                            .map_err(|m| c.err(&f("mu_c_file"), m))?;
+                    }
+                }
+            }
+            Observable::ShearRateField(g) => {
+                let f = |n: &str| format!("observables[{i}].{n}");
+                if g.every == 0 {
+                    return Err(c.err(&f("every"), "must be at least 1"));
+                }
+                if g.write_every == 0 {
+                    return Err(c.err(&f("write_every"), "must be at least 1"));
+                }
+                if g.blocks < 2 {
+                    return Err(c.err(&f("blocks"), "must be at least 2"));
+                }
+                if g.pdf_bins == 0 {
+                    return Err(c.err(&f("pdf_bins"), "must be at least 1"));
+                }
+                c.positive(&f("delta"), g.delta)?;
+                c.positive(&f("cutoff"), g.cutoff)?;
+                c.positive(&f("band"), g.band)?;
+                c.positive(&f("x_bin"), g.x_bin)?;
+                c.non_negative(&f("bulk_margin"), g.bulk_margin)?;
+                c.positive(&f("colour_range"), g.colour_range)?;
+                c.non_negative(&f("event_threshold"), g.event_threshold)?;
+                if let Some(v) = g.gamma_ref {
+                    c.positive(&f("gamma_ref"), v)?;
+                }
+            }
         }
     }
     let shear_time = if w.speed != 0.0 {

@@ -1,0 +1,559 @@
+//! The local shear-rate field Γ̇ of the supplement ("Computation of Γ̇"):
+//!
+//! `Γ̇(r_i) = Σ_j (u_i − u_j)(z_i − z_j) w_ij / Σ_j (z_i − z_j)² w_ij`,
+//! `w_ij = exp(−|r_i − r_j|² / 2δ²)`,
+//!
+//! at every mobile grain i, over every other grain j (mobile or glued) closer
+//! than `cutoff · δ`, found with a cell list (periodic in x) so the cost is
+//! O(N). It is exact for any u = a + γ̇ z: a uniform flow gives 0, a shear or
+//! a rigid rotation (u = −ω z) gives γ̇ (−ω) at every grain.
+//!
+//! Each sample records, over the bulk (grains farther than `bulk_margin`
+//! from both walls), the space average ⟨Γ̇⟩ and the spatial standard
+//! deviation δΓ̇, and the mean Γ̇ of the grains of the central band
+//! (|z − z_c| < band/2) in x bins: the space-time diagram. Outputs, scaled by
+//! the reference γ̇ (`gamma_ref`, or the time average of ⟨Γ̇⟩):
+//! `gammadot_timeseries.csv`, `gammadot_spacetime.csv` (+ PNG, blue −40 γ̇ to
+//! red +40 γ̇), `gammadot_pdf.csv` (+ PNG on log axes: ⟨Γ̇⟩, δΓ̇, and δΓ̇ at
+//! the times |⟨Γ̇⟩| ≥ `event_threshold` · γ̇) and `gammadot_summary.csv`
+//! (block-averaged means with errors).
+
+use super::blocks::{Estimate, block_average};
+use super::plot::{Curve, plot_curves, plot_image};
+use super::rheology::cell_of;
+use crate::clock::{Clock, Phase};
+use crate::output::write_atomic;
+use crate::scenario::ShearRateFieldSpec;
+use crate::store::{FREE, GrainStore};
+use crate::walls::WallBody;
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+/// A reusable cell list over all grains, periodic in x.
+#[derive(Debug, Default, Clone)]
+pub struct CellList {
+    /// Cells along x.
+    pub nx: usize,
+    /// Cells along z.
+    pub nz: usize,
+    /// Cell width along x.
+    pub cw: f64,
+    /// Cell height.
+    pub ch: f64,
+    /// Lowest z.
+    pub z0: f64,
+    /// `start[c]..start[c+1]` index `items` for cell c.
+    pub start: Vec<u32>,
+    /// Slots sorted by cell.
+    pub items: Vec<u32>,
+    cell: Vec<u32>,
+    fill: Vec<u32>,
+}
+
+impl CellList {
+    /// Bin every slot into cells at least `size` wide (counting sort, no allocation once warm).
+    pub fn build(&mut self, st: &GrainStore, size: f64) {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &st.pos {
+            lo = lo.min(p.y);
+            hi = hi.max(p.y);
+        }
+        if st.pos.is_empty() {
+            lo = 0.0;
+            hi = 0.0;
+        }
+        self.nx = ((st.width / size).floor() as usize).max(1);
+        self.cw = st.width / self.nx as f64;
+        self.ch = size;
+        self.z0 = lo - 1e-9;
+        self.nz = (((hi - self.z0) / size).floor() as usize) + 1;
+        let nc = self.nx * self.nz;
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        self.cell.clear();
+        for p in &st.pos {
+            let cx = ((p.x / self.cw) as usize).min(self.nx - 1);
+            let cz = (((p.y - self.z0) / self.ch) as usize).min(self.nz - 1);
+            let c = (cz * self.nx + cx) as u32;
+            self.cell.push(c);
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..nc {
+            self.start[c + 1] += self.start[c];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..nc]);
+        self.items.clear();
+        self.items.resize(st.len(), 0);
+        for (k, &c) in self.cell.iter().enumerate() {
+            let f = &mut self.fill[c as usize];
+            self.items[*f as usize] = k as u32;
+            *f += 1;
+        }
+    }
+
+    /// The distinct x columns around `cx` (fewer than 3 when the grid is narrow).
+    #[inline]
+    fn columns(&self, cx: usize) -> ([usize; 3], usize) {
+        match self.nx {
+            1 => ([0, 0, 0], 1),
+            2 => ([0, 1, 0], 2),
+            n => ([(cx + n - 1) % n, cx, (cx + 1) % n], 3),
+        }
+    }
+}
+
+/// Γ̇ at every slot into `out` (NaN for glued grains and grains without a
+/// neighbour off their own z), weight width `delta`, cut at `rc`.
+pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, out: &mut [f64]) {
+    let inv2d2 = 0.5 / (delta * delta);
+    let rc2 = rc * rc;
+    let one = |i: usize, o: &mut f64| {
+        if st.body[i] != FREE {
+            *o = f64::NAN;
+            return;
+        }
+        let pi = st.pos[i];
+        let ui = st.vel[i].x;
+        let cx = ((pi.x / cells.cw) as usize).min(cells.nx - 1);
+        let cz = (((pi.y - cells.z0) / cells.ch) as usize).min(cells.nz - 1);
+        let (cols, ncol) = cells.columns(cx);
+        let (mut num, mut den) = (0.0, 0.0);
+        for czn in cz.saturating_sub(1)..=(cz + 1).min(cells.nz - 1) {
+            for &cxn in &cols[..ncol] {
+                let c = czn * cells.nx + cxn;
+                for &j in &cells.items[cells.start[c] as usize..cells.start[c + 1] as usize] {
+                    let j = j as usize;
+                    if j == i {
+                        continue;
+                    }
+                    let d = st.min_image(st.pos[j] - pi);
+                    let r2 = d.length_squared();
+                    if r2 >= rc2 {
+                        continue;
+                    }
+                    let w = (-r2 * inv2d2).exp();
+                    num += (st.vel[j].x - ui) * d.y * w;
+                    den += d.y * d.y * w;
+                }
+            }
+        }
+        *o = if den > 0.0 { num / den } else { f64::NAN };
+    };
+    if rayon::current_num_threads() > 1 && out.len() > 4096 {
+        out.par_chunks_mut(1024).enumerate().for_each(|(c, ch)| {
+            for (k, o) in ch.iter_mut().enumerate() {
+                one(c * 1024 + k, o);
+            }
+        });
+    } else {
+        for (i, o) in out.iter_mut().enumerate() {
+            one(i, o);
+        }
+    }
+}
+
+/// The Γ̇ observable.
+#[derive(Resource, Debug)]
+pub struct ShearRateField {
+    /// Settings.
+    pub spec: ShearRateFieldSpec,
+    /// The cell list (reused).
+    pub cells: CellList,
+    /// Γ̇ at each slot at the last sample.
+    pub field: Vec<f64>,
+    /// Time of each sample.
+    pub times: Vec<f64>,
+    /// Strain of each sample.
+    pub strains: Vec<f64>,
+    /// ⟨Γ̇⟩ over the bulk at each sample.
+    pub mean: Vec<f64>,
+    /// δΓ̇ (spatial standard deviation over the bulk) at each sample.
+    pub sd: Vec<f64>,
+    /// Grains in the bulk at each sample.
+    pub count: Vec<u32>,
+    /// Space-time rows (one per sample, `nx_bins` values: mean Γ̇ of the
+    /// central-band grains in each x bin, NaN for an empty bin).
+    pub spacetime: Vec<f64>,
+    /// x bins of the space-time diagram.
+    pub nx_bins: usize,
+    /// Period along x (set at the first sample).
+    pub width: f64,
+    row_sum: Vec<f64>,
+    row_n: Vec<u32>,
+    path: Option<PathBuf>,
+}
+
+impl ShearRateField {
+    /// The observable for a spec, writing into `out`.
+    pub fn new(spec: ShearRateFieldSpec, out: Option<&std::path::Path>) -> Self {
+        Self {
+            spec,
+            cells: CellList::default(),
+            field: Vec::new(),
+            times: Vec::new(),
+            strains: Vec::new(),
+            mean: Vec::new(),
+            sd: Vec::new(),
+            count: Vec::new(),
+            spacetime: Vec::new(),
+            nx_bins: 0,
+            width: 0.0,
+            row_sum: Vec::new(),
+            row_n: Vec::new(),
+            path: out.map(|d| d.to_path_buf()),
+        }
+    }
+
+    /// Compute Γ̇ at every grain (into `field`) without recording a sample.
+    pub fn compute(&mut self, st: &GrainStore) {
+        let rc = self.spec.cutoff * self.spec.delta;
+        self.cells.build(st, rc);
+        self.field.clear();
+        self.field.resize(st.len(), f64::NAN);
+        shear_rate_field(st, &self.cells, self.spec.delta, rc, &mut self.field);
+    }
+
+    /// Compute the field and record one sample; `cell` is the cell centre
+    /// and half gap (`None` without walls: centre 0, the whole packing is bulk).
+    pub fn sample(&mut self, st: &GrainStore, cell: Option<(f64, f64)>, time: f64, strain: f64) {
+        self.compute(st);
+        if self.nx_bins == 0 {
+            self.nx_bins = ((st.width / self.spec.x_bin).round() as usize).max(1);
+            self.width = st.width;
+            self.row_sum = vec![0.0; self.nx_bins];
+            self.row_n = vec![0; self.nx_bins];
+        }
+        let (zc, lim) = match cell {
+            Some((zc, half)) => (zc, half - self.spec.bulk_margin),
+            None => (0.0, f64::INFINITY),
+        };
+        let (mut n, mut s, mut s2) = (0u32, 0.0, 0.0);
+        self.row_sum.fill(0.0);
+        self.row_n.fill(0);
+        let xw = st.width / self.nx_bins as f64;
+        for k in 0..st.len() {
+            let g = self.field[k];
+            if st.body[k] != FREE || !g.is_finite() {
+                continue;
+            }
+            let dz = st.pos[k].y - zc;
+            if dz.abs() <= lim {
+                n += 1;
+                s += g;
+                s2 += g * g;
+            }
+            if dz.abs() < 0.5 * self.spec.band {
+                let b = ((st.pos[k].x / xw) as usize).min(self.nx_bins - 1);
+                self.row_sum[b] += g;
+                self.row_n[b] += 1;
+            }
+        }
+        let mean = if n > 0 { s / n as f64 } else { f64::NAN };
+        let var = if n > 1 {
+            ((s2 - n as f64 * mean * mean) / n as f64).max(0.0)
+        } else {
+            f64::NAN
+        };
+        self.times.push(time);
+        self.strains.push(strain);
+        self.mean.push(mean);
+        self.sd.push(var.sqrt());
+        self.count.push(n);
+        for b in 0..self.nx_bins {
+            self.spacetime.push(if self.row_n[b] > 0 {
+                self.row_sum[b] / self.row_n[b] as f64
+            } else {
+                f64::NAN
+            });
+        }
+    }
+
+    /// The reference γ̇: `gamma_ref` or the time average of ⟨Γ̇⟩.
+    pub fn gamma_ref(&self) -> f64 {
+        self.spec.gamma_ref.unwrap_or_else(|| {
+            let v: Vec<f64> = self
+                .mean
+                .iter()
+                .copied()
+                .filter(|x| x.is_finite())
+                .collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        })
+    }
+
+    /// Block-averaged time means of ⟨Γ̇⟩ and δΓ̇, and the block length in samples.
+    pub fn summary(&self) -> (Estimate, Estimate, usize) {
+        let m: Vec<f64> = self
+            .mean
+            .iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .collect();
+        let s: Vec<f64> = self.sd.iter().copied().filter(|x| x.is_finite()).collect();
+        let (a, len) = block_average(&m, self.spec.blocks);
+        let (b, _) = block_average(&s, self.spec.blocks);
+        (a, b, len)
+    }
+
+    /// The three PDFs (bin centres and densities, in units of γ̇): ⟨Γ̇⟩/γ̇,
+    /// δΓ̇/γ̇, and δΓ̇/γ̇ restricted to |⟨Γ̇⟩| ≥ threshold · γ̇.
+    pub fn pdfs(&self) -> [(Vec<f64>, Vec<f64>); 3] {
+        let g = self.gamma_ref();
+        let m: Vec<f64> = self.mean.iter().map(|x| x / g).collect();
+        let s: Vec<f64> = self.sd.iter().map(|x| x / g).collect();
+        let thr = self.spec.event_threshold;
+        let ev: Vec<f64> = m
+            .iter()
+            .zip(&s)
+            .filter(|(m, _)| m.abs() >= thr)
+            .map(|(_, s)| *s)
+            .collect();
+        let nb = self.spec.pdf_bins;
+        [histogram(&m, nb), histogram(&s, nb), histogram(&ev, nb)]
+    }
+
+    /// Write every output into the run folder.
+    pub fn write(&self) -> Result<(), String> {
+        let Some(dir) = &self.path else {
+            return Ok(());
+        };
+        if self.times.is_empty() {
+            return Ok(());
+        }
+        let io = |e: std::io::Error| e.to_string();
+        let g = self.gamma_ref();
+        let sp = &self.spec;
+        let head = format!(
+            "# local shear rate Gamma_dot (supplement): Gaussian weight delta = {} d cut at {} delta; \
+             sampled every {} steps; bulk = grains farther than {} d from the walls\n\
+             # reference shear rate gamma_dot = {:.8e} sqrt(P/rho)/d ({})\n",
+            sp.delta,
+            sp.cutoff,
+            sp.every,
+            sp.bulk_margin,
+            g,
+            if sp.gamma_ref.is_some() {
+                "gamma_ref"
+            } else {
+                "time average of <Gamma_dot>"
+            }
+        );
+        // time series
+        let mut s = head.clone();
+        s.push_str("# units: d*sqrt(rho/P), -, sqrt(P/rho)/d, sqrt(P/rho)/d, grains, -, -\n");
+        s.push_str("time,strain,mean,sd,grains,mean_over_gammadot,sd_over_gammadot\n");
+        for k in 0..self.times.len() {
+            s.push_str(&format!(
+                "{:.8e},{:.6e},{:.8e},{:.8e},{},{:.6e},{:.6e}\n",
+                self.times[k],
+                self.strains[k],
+                self.mean[k],
+                self.sd[k],
+                self.count[k],
+                self.mean[k] / g,
+                self.sd[k] / g
+            ));
+        }
+        write_atomic(&dir.join("gammadot_timeseries.csv"), &s).map_err(io)?;
+        // summary
+        let (a, b, len) = self.summary();
+        let mut s = head.clone();
+        s.push_str(&format!(
+            "# errors: standard error of block means, blocks of {len} samples\nname,value,error,unit\n"
+        ));
+        s.push_str(&format!(
+            "mean,{:.8e},{:.3e},sqrt(P/rho)/d\nsd,{:.8e},{:.3e},sqrt(P/rho)/d\ngammadot_ref,{:.8e},0,sqrt(P/rho)/d\n",
+            a.value, a.error, b.value, b.error, g
+        ));
+        write_atomic(&dir.join("gammadot_summary.csv"), &s).map_err(io)?;
+        // space-time
+        let nx = self.nx_bins;
+        let xw = self.spacetime_x_bin();
+        let mut s = head.clone();
+        s.push_str(&format!(
+            "# mean Gamma_dot / gamma_dot of the grains with |z - z_c| < {} d, in x bins of {xw:.4} d; one row per sample\n",
+            sp.band
+        ));
+        s.push_str("# units: d*sqrt(rho/P), -, gamma_dot...\ntime,strain");
+        for b in 0..nx {
+            s.push_str(&format!(",x{:.3}", (b as f64 + 0.5) * xw));
+        }
+        s.push('\n');
+        let rows: Vec<Vec<f64>> = self
+            .spacetime
+            .chunks(nx.max(1))
+            .map(|r| r.iter().map(|v| v / g).collect())
+            .collect();
+        for (k, r) in rows.iter().enumerate() {
+            s.push_str(&format!("{:.8e},{:.6e}", self.times[k], self.strains[k]));
+            for v in r {
+                s.push_str(&format!(",{v:.5e}"));
+            }
+            s.push('\n');
+        }
+        write_atomic(&dir.join("gammadot_spacetime.csv"), &s).map_err(io)?;
+        let xe: Vec<f64> = (0..=nx).map(|b| b as f64 * xw).collect();
+        // time axis in units of 1/γ̇
+        let tg: Vec<f64> = self
+            .times
+            .iter()
+            .map(|t| (t - self.times[0]) * g.abs())
+            .collect();
+        let step = if tg.len() > 1 {
+            (tg[tg.len() - 1] - tg[0]) / (tg.len() - 1) as f64
+        } else {
+            1.0
+        };
+        let step = if step > 0.0 { step } else { 1.0 };
+        let ye: Vec<f64> = (0..=rows.len())
+            .map(|k| {
+                if k < tg.len() {
+                    tg[k] - 0.5 * step
+                } else {
+                    tg[k - 1] + 0.5 * step
+                }
+            })
+            .collect();
+        plot_image(
+            &dir.join("gammadot_spacetime.png"),
+            "Γ̇ on the central line",
+            "x / d",
+            "t γ̇ (from the first sample)",
+            &xe,
+            &ye,
+            &rows,
+            sp.colour_range,
+            "Γ̇ / γ̇",
+        )?;
+        // PDFs
+        let [pm, ps, pe] = self.pdfs();
+        let mut s = head;
+        s.push_str(&format!(
+            "# probability densities over time; 'events': times with |<Gamma_dot>| >= {} gamma_dot\n\
+             # units: gamma_dot, 1/gamma_dot\nquantity,x,pdf\n",
+            sp.event_threshold
+        ));
+        for (name, (x, p)) in [("mean", &pm), ("sd", &ps), ("sd_events", &pe)] {
+            for k in 0..x.len() {
+                s.push_str(&format!("{name},{:.6e},{:.6e}\n", x[k], p[k]));
+            }
+        }
+        write_atomic(&dir.join("gammadot_pdf.csv"), &s).map_err(io)?;
+        let ev_label = format!("δΓ̇/γ̇ when |⟨Γ̇⟩| ≥ {} γ̇", sp.event_threshold);
+        plot_curves(
+            &dir.join("gammadot_pdf.png"),
+            "PDFs of ⟨Γ̇⟩ and δΓ̇",
+            "value / γ̇",
+            "PDF",
+            &[
+                Curve {
+                    label: "⟨Γ̇⟩/γ̇",
+                    x: &pm.0,
+                    y: &pm.1,
+                    err: None,
+                },
+                Curve {
+                    label: "δΓ̇/γ̇",
+                    x: &ps.0,
+                    y: &ps.1,
+                    err: None,
+                },
+                Curve {
+                    label: &ev_label,
+                    x: &pe.0,
+                    y: &pe.1,
+                    err: None,
+                },
+            ],
+            true,
+        )?;
+        let (m, d): (Vec<f64>, Vec<f64>) = (
+            self.mean.iter().map(|x| x / g).collect(),
+            self.sd.iter().map(|x| x / g).collect(),
+        );
+        plot_curves(
+            &dir.join("gammadot_timeseries.png"),
+            "⟨Γ̇⟩ and δΓ̇ over time",
+            "strain γ",
+            "value / γ̇",
+            &[
+                Curve {
+                    label: "⟨Γ̇⟩/γ̇",
+                    x: &self.strains,
+                    y: &m,
+                    err: None,
+                },
+                Curve {
+                    label: "δΓ̇/γ̇",
+                    x: &self.strains,
+                    y: &d,
+                    err: None,
+                },
+            ],
+            false,
+        )
+    }
+
+    /// Width of the x bins of the space-time diagram.
+    pub fn spacetime_x_bin(&self) -> f64 {
+        if self.nx_bins == 0 {
+            self.spec.x_bin
+        } else {
+            self.width / self.nx_bins as f64
+        }
+    }
+}
+
+impl Drop for ShearRateField {
+    /// The final outputs (the simulation has no end-of-run hook for observables).
+    fn drop(&mut self) {
+        if let Err(e) = self.write() {
+            eprintln!("grains: cannot write the Γ̇ outputs: {e}");
+        }
+    }
+}
+
+/// Histogram of the finite values of `xs` in `nb` equal bins over their
+/// range, as a probability density: (bin centres, densities).
+pub fn histogram(xs: &[f64], nb: usize) -> (Vec<f64>, Vec<f64>) {
+    let v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() || nb == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if hi <= lo {
+        hi = lo + 1.0;
+    }
+    let w = (hi - lo) / nb as f64;
+    let mut c = vec![0.0; nb];
+    for x in &v {
+        let b = (((x - lo) / w) as usize).min(nb - 1);
+        c[b] += 1.0;
+    }
+    let norm = 1.0 / (v.len() as f64 * w);
+    (
+        (0..nb).map(|b| lo + (b as f64 + 0.5) * w).collect(),
+        c.iter().map(|n| n * norm).collect(),
+    )
+}
+
+/// Sample Γ̇ during the measurement (set `Observe`).
+pub fn shear_rate_field_system(
+    mut g: ResMut<ShearRateField>,
+    store: Res<GrainStore>,
+    clock: Res<Clock>,
+    walls: Query<&WallBody>,
+) {
+    if clock.phase != Phase::Measure || clock.step % g.spec.every != 0 {
+        return;
+    }
+    g.sample(&store, cell_of(&walls), clock.time, clock.strain);
+    if g.times.len() as u64 % g.spec.write_every == 0 {
+        if let Err(e) = g.write() {
+            eprintln!("grains: cannot write the Γ̇ outputs: {e}");
+        }
+    }
+}
