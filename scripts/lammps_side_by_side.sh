@@ -36,7 +36,7 @@ echo "# grains vs LAMMPS side by side  $(date -u +%Y-%m-%dT%H:%MZ)  $(nproc --al
 echo "# grains $(git -C "$REPO" rev-parse --short HEAD 2>/dev/null || echo '?') (working tree may differ), load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 ( cd "$REPO" && cargo build --release --quiet )
-GRAINS="$REPO/target/release/grains"
+GRAINS="${CARGO_TARGET_DIR:-$REPO/target}/release/grains"
 
 # ---------------------------------------------------------------- LAMMPS
 echo "# --- LAMMPS peer ($PEER/run.sh, NRUN=$NRUN)"
@@ -97,5 +97,15 @@ if [ -n "${PSS[shear_cell_bodyforce]:-}" ]; then
 fi
 if [ -n "${PSS[shear_cell_mpi2]:-}" ]; then
   echo "plain cell, grains 2 threads / LAMMPS 2 MPI ranks: particle-steps $(ratio "${PSS[grains_plain_2]}" "${PSS[shear_cell_mpi2]}")×"
+fi
+# CPU-time basis (machines here are shared: a run that waited for a core is
+# slowed in wall time; LAMMPS reports its "% CPU use", grains its CPU time)
+g_cpu() { grep '^scenario=' "$OUT/grains_$1_t1.txt" | kv cpu_ns_per_particle_step; }
+l_cpu() { lammps_line "$1" | grep -o 'cpu=[0-9.]*' | cut -d= -f2; }
+if [ -n "$(g_cpu plain)" ] && [ -n "$(l_cpu shear_cell)" ]; then
+  echo "per CPU second, 1 thread/rank: plain $(awk -v g="$(g_cpu plain)" -v p="${PSS[shear_cell]}" -v c="$(l_cpu shear_cell)" 'BEGIN { printf "%.2f", (1e9 / g) / (p / (c / 100)) }')×"
+  if [ -n "${PSS[shear_cell_bodyforce]:-}" ]; then
+    echo "per CPU second, 1 thread/rank: body forces $(awk -v g="$(g_cpu bodyforce)" -v p="${PSS[shear_cell_bodyforce]}" -v c="$(l_cpu shear_cell_bodyforce)" 'BEGIN { printf "%.2f", (1e9 / g) / (p / (c / 100)) }')×"
+  fi
 fi
 echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)   outputs: $OUT"

@@ -255,6 +255,10 @@ pub struct BenchReport {
     /// CPU seconds of all threads during the timed steps (spinning rayon
     /// workers count).
     pub cpu_seconds: f64,
+    /// CPU nanoseconds per particle-step (all threads): with one thread, a
+    /// figure that other load on a shared machine inflates much less than the
+    /// wall time.
+    pub cpu_ns_per_particle_step: f64,
     /// Seconds the threads were runnable but waiting for a core during the
     /// timed steps (other load on the machine).
     pub runqueue_wait_seconds: f64,
@@ -291,9 +295,10 @@ impl BenchReport {
             self.contacts_per_grain
         );
         println!(
-            "  machine: load average {:.2} at start; threads used {:.2} s of CPU and waited {:.3} s for a core ({:.1} % of the wall time)",
+            "  machine: load average {:.2} at start; threads used {:.2} s of CPU ({:.2} ns per particle-step) and waited {:.3} s for a core ({:.1} % of the wall time)",
             self.load_average,
             self.cpu_seconds,
+            self.cpu_ns_per_particle_step,
             self.runqueue_wait_seconds,
             100.0 * self.runqueue_wait_seconds / self.wall_seconds
         );
@@ -325,7 +330,7 @@ impl BenchReport {
             }
         );
         let mut kv = format!(
-            "scenario={} n_grains={} threads={} steps={} wall_s={:.3} steps_per_s={:.1} particle_steps_per_s={:.4e} ns_per_particle_step={:.3} sim_time_per_wall_s={:.4} neighbor_builds={} steps_per_build={:.1} rebuild_ms={:.3} peak_bytes={} bytes_per_grain={:.0} prepare_steps={} load={:.2} runqueue_wait_s={:.3}",
+            "scenario={} n_grains={} threads={} steps={} wall_s={:.3} steps_per_s={:.1} particle_steps_per_s={:.4e} ns_per_particle_step={:.3} sim_time_per_wall_s={:.4} neighbor_builds={} steps_per_build={:.1} rebuild_ms={:.3} peak_bytes={} bytes_per_grain={:.0} prepare_steps={} load={:.2} runqueue_wait_s={:.3} cpu_ns_per_particle_step={:.3}",
             self.scenario,
             self.n_grains,
             self.threads,
@@ -342,7 +347,8 @@ impl BenchReport {
             self.peak_bytes_per_grain,
             self.prepare_steps,
             self.load_average,
-            self.runqueue_wait_seconds
+            self.runqueue_wait_seconds,
+            self.cpu_ns_per_particle_step
         );
         for s in &self.sets {
             kv.push_str(&format!(" t_{}={:.4}", s.set, s.seconds));
@@ -561,6 +567,7 @@ fn bench_prepared(
         peak_bytes_per_grain: peak as f64 / n as f64,
         incremental_bytes_per_grain: peak.saturating_sub(baseline) as f64 / n as f64,
         cpu_seconds: cpu1 - cpu0,
+        cpu_ns_per_particle_step: (cpu1 - cpu0) * 1e9 / ps,
         runqueue_wait_seconds: wait1 - wait0,
         load_average: load,
         prepare_steps,
@@ -680,9 +687,9 @@ pub fn run_scale(
 /// Print the scaling table (Markdown).
 pub fn print_scale_table(points: &[ScalePoint]) {
     println!(
-        "\n| threads | K | N | steps | particle-steps/s | ns/particle-step | vs N=min | steps/build | rebuild ms | peak MiB | peak B/grain | cell B/grain | core wait % |"
+        "\n| threads | K | N | steps | particle-steps/s | ns/particle-step | vs N=min | CPU ns/particle-step | steps/build | rebuild ms | peak MiB | peak B/grain | cell B/grain | core wait % |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for p in points {
         let r = &p.report;
         let first = points
@@ -691,7 +698,7 @@ pub fn print_scale_table(points: &[ScalePoint]) {
             .map(|q| q.report.ns_per_particle_step)
             .unwrap_or(r.ns_per_particle_step);
         println!(
-            "| {} | {} | {} | {} | {:.3e} | {:.1} | {:.2} | {:.0} | {:.2} | {:.1} | {:.0} | {:.0} | {:.1} |",
+            "| {} | {} | {} | {} | {:.3e} | {:.1} | {:.2} | {:.1} | {:.0} | {:.2} | {:.1} | {:.0} | {:.0} | {:.1} |",
             r.threads,
             p.width_factor,
             r.n_grains,
@@ -699,6 +706,7 @@ pub fn print_scale_table(points: &[ScalePoint]) {
             r.particle_steps_per_second,
             r.ns_per_particle_step,
             r.ns_per_particle_step / first,
+            r.cpu_ns_per_particle_step,
             r.steps_per_build,
             r.rebuild_ms,
             r.peak_memory_bytes as f64 / 1048576.0,
