@@ -376,7 +376,7 @@ impl ShearRateField {
             "# mean Gamma_dot / gamma_dot of the grains with |z - z_c| < {} d, in x bins of {xw:.4} d; one row per sample\n",
             sp.band
         ));
-        s.push_str("# units: d*sqrt(rho/P), -, gamma_dot...\ntime,strain");
+        s.push_str("# units: time d*sqrt(rho/P), strain -, x columns in units of gamma_dot (NaN: no grain)\ntime,strain");
         for b in 0..nx {
             s.push_str(&format!(",x{:.3}", (b as f64 + 0.5) * xw));
         }
@@ -418,14 +418,14 @@ impl ShearRateField {
             .collect();
         plot_image(
             &dir.join("gammadot_spacetime.png"),
-            "Γ̇ on the central line",
+            "Local shear rate Γdot on the central line",
             "x / d",
-            "t γ̇ (from the first sample)",
+            "t γdot (from the first sample)",
             &xe,
             &ye,
             &rows,
             sp.colour_range,
-            "Γ̇ / γ̇",
+            "Γdot/γdot",
         )?;
         // PDFs
         let [pm, ps, pe] = self.pdfs();
@@ -441,21 +441,21 @@ impl ShearRateField {
             }
         }
         write_atomic(&dir.join("gammadot_pdf.csv"), &s).map_err(io)?;
-        let ev_label = format!("δΓ̇/γ̇ when |⟨Γ̇⟩| ≥ {} γ̇", sp.event_threshold);
+        let ev_label = format!("δΓdot/γdot when |⟨Γdot⟩| ≥ {} γdot", sp.event_threshold);
         plot_curves(
             &dir.join("gammadot_pdf.png"),
-            "PDFs of ⟨Γ̇⟩ and δΓ̇",
-            "value / γ̇",
+            "PDFs of ⟨Γdot⟩ and δΓdot",
+            "value / γdot",
             "PDF",
             &[
                 Curve {
-                    label: "⟨Γ̇⟩/γ̇",
+                    label: "⟨Γdot⟩/γdot",
                     x: &pm.0,
                     y: &pm.1,
                     err: None,
                 },
                 Curve {
-                    label: "δΓ̇/γ̇",
+                    label: "δΓdot/γdot",
                     x: &ps.0,
                     y: &ps.1,
                     err: None,
@@ -475,18 +475,18 @@ impl ShearRateField {
         );
         plot_curves(
             &dir.join("gammadot_timeseries.png"),
-            "⟨Γ̇⟩ and δΓ̇ over time",
+            "⟨Γdot⟩ and δΓdot over time",
             "strain γ",
-            "value / γ̇",
+            "value / γdot",
             &[
                 Curve {
-                    label: "⟨Γ̇⟩/γ̇",
+                    label: "⟨Γdot⟩/γdot",
                     x: &self.strains,
                     y: &m,
                     err: None,
                 },
                 Curve {
-                    label: "δΓ̇/γ̇",
+                    label: "δΓdot/γdot",
                     x: &self.strains,
                     y: &d,
                     err: None,

@@ -200,8 +200,8 @@ pub fn diverging(t: f64) -> RGBColor {
 
 /// Draw `values[row][col]` as an image: rows along the vertical axis
 /// (`y_edges`, one more than rows), columns along the horizontal axis
-/// (`x_edges`), coloured from blue at `-scale` to red at `+scale`, with a
-/// colour bar.
+/// (`x_edges`), coloured from blue at `-scale` to red at `+scale` (grey
+/// for a missing value), with a colour bar.
 #[allow(clippy::too_many_arguments)]
 pub fn plot_image(
     path: &Path,
@@ -243,7 +243,11 @@ pub fn plot_image(
             row.iter().enumerate().map(move |(c, &v)| {
                 Rectangle::new(
                     [(x_edges[c], y_edges[r]), (x_edges[c + 1], y_edges[r + 1])],
-                    diverging(v / scale).filled(),
+                    if v.is_finite() {
+                        diverging(v / scale).filled()
+                    } else {
+                        RGBColor(190, 190, 190).filled()
+                    },
                 )
             })
         }))

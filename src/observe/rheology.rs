@@ -584,8 +584,8 @@ impl Rheology {
         draw(
             "rheology_gammadot.png",
             "Shear rate",
-            "γ̇ · d/√(P/ρ)",
-            &[("gammadot", "γ̇")],
+            "γdot · d/√(P/ρ)",
+            &[("gammadot", "γdot")],
         )?;
         draw(
             "rheology_inertial.png",
@@ -657,7 +657,7 @@ pub fn cell_of(walls: &Query<&WallBody>) -> Option<(f64, f64)> {
         n += 1;
         if w.bottom { zb = w.z } else { zt = w.z }
     }
-    (n == 2).then(|| (0.5 * (zb + zt), 0.5 * (zt - zb)))
+    (n == 2).then_some((0.5 * (zb + zt), 0.5 * (zt - zb)))
 }
 
 /// Sample the rheology profiles during the measurement (set `Observe`).
