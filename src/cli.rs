@@ -191,6 +191,17 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 reporter.update(p)
             })?;
             reporter.finish();
+            if let Some(d) = &meta.failure {
+                eprintln!(
+                    "grains: stopped by the watchdog at step {}: {} (outputs kept in {})",
+                    d.step,
+                    d.message,
+                    out.display()
+                );
+                return Err(GrainsError::Halted {
+                    message: d.message.clone(),
+                });
+            }
             eprintln!(
                 "grains: {} after {} steps, strain {:.3}, {:.1} s, {:.3e} particle-steps/s; outputs in {}",
                 meta.status,

@@ -4,7 +4,7 @@
 //! for is never scheduled.
 
 use crate::broad_phase::broad_phase_system;
-use crate::contact::contact_system;
+use crate::contact::{contact_energy_system, contact_system};
 use crate::error::GrainsError;
 use crate::forcing::{
     GaussianZone, LinearZone, RectangularZone, UniformZone, ZoneForce, ZoneProfile, zone_system,
@@ -45,20 +45,26 @@ impl SimPlugin for BroadPhasePlugin {
     }
 }
 
-/// The normal spring-dashpot law alone (μ_p = 0).
-pub struct FrictionlessContactPlugin;
+/// The normal spring-dashpot law alone (μ_p = 0); the flag selects the
+/// kernel that also accounts contact energy (for the energy budget).
+pub struct FrictionlessContactPlugin(pub bool);
 impl SimPlugin for FrictionlessContactPlugin {
     fn name(&self) -> String {
         "contact_frictionless".into()
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        b.add_system(StepSet::Contacts, contact_system::<false>);
+        if self.0 {
+            b.add_system(StepSet::Contacts, contact_energy_system::<false>);
+        } else {
+            b.add_system(StepSet::Contacts, contact_system::<false>);
+        }
         Ok(())
     }
 }
 
-/// The normal law plus the tangential spring with Coulomb cap and its history.
-pub struct FrictionalContactPlugin;
+/// The normal law plus the tangential spring with Coulomb cap and its
+/// history; the flag selects the energy-accounting kernel.
+pub struct FrictionalContactPlugin(pub bool);
 impl SimPlugin for FrictionalContactPlugin {
     fn name(&self) -> String {
         "contact_frictional".into()
@@ -67,7 +73,11 @@ impl SimPlugin for FrictionalContactPlugin {
         b.world
             .resource_mut::<crate::broad_phase::NeighborList>()
             .keep_history = true;
-        b.add_system(StepSet::Contacts, contact_system::<true>);
+        if self.0 {
+            b.add_system(StepSet::Contacts, contact_energy_system::<true>);
+        } else {
+            b.add_system(StepSet::Contacts, contact_system::<true>);
+        }
         Ok(())
     }
 }
@@ -177,6 +187,7 @@ pub fn spawn_zones(world: &mut World, s: &Scenario) {
                 anchor: z.anchor,
                 offset: z.offset,
                 applied: Default::default(),
+                work: 0.0,
             };
             match z.profile {
                 Profile::Gaussian { sigma } => {
@@ -231,10 +242,14 @@ impl SimPlugin for ProfilesPlugin {
 pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
     let mut v: Vec<Box<dyn SimPlugin>> =
         vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
+    let energy = s
+        .observables
+        .iter()
+        .any(|o| matches!(o, Observable::EnergyBudget(_)));
     if s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0 {
-        v.push(Box::new(FrictionalContactPlugin));
+        v.push(Box::new(FrictionalContactPlugin(energy)));
     } else {
-        v.push(Box::new(FrictionlessContactPlugin));
+        v.push(Box::new(FrictionlessContactPlugin(energy)));
     }
     let zones: Vec<_> = s.forcing.iter().flat_map(|f| f.zones()).collect();
     let has = |p: fn(&Profile) -> bool| zones.iter().any(|z| p(&z.profile));
@@ -263,6 +278,9 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
         match o {
             Observable::TimeSeries(t) => v.push(Box::new(TimeSeriesPlugin(t.every))),
             Observable::Profiles(p) => v.push(Box::new(ProfilesPlugin(p.every, p.bin_width))),
+            Observable::EnergyBudget(e) => v.push(Box::new(
+                crate::observe::energy::EnergyBudgetPlugin(e.every),
+            )),
             Observable::Rheology(r) => v.push(Box::new(RheologyPlugin(r.clone()))),
             Observable::ShearRateField(g) => v.push(Box::new(ShearRateFieldPlugin(g.clone()))),
         }
@@ -294,6 +312,7 @@ pub fn spawn_walls(world: &mut World, z: [f64; 2]) -> [Entity; 2] {
             vx: 0.0,
             vz: 0.0,
             force: Default::default(),
+            work: 0.0,
         })
         .id();
     let t = world
@@ -305,6 +324,7 @@ pub fn spawn_walls(world: &mut World, z: [f64; 2]) -> [Entity; 2] {
                 vx: 0.0,
                 vz: 0.0,
                 force: Default::default(),
+                work: 0.0,
             },
             crate::walls::Servo,
         ))
@@ -322,12 +342,14 @@ impl SimPlugin for RheologyPlugin {
         let s = b.scenario;
         let mu_c = match (self.0.mu_c, &self.0.mu_c_file) {
             (Some(m), _) => Some(m),
-            (None, Some(p)) => Some(crate::observe::rheology::read_mu_c(p).map_err(|m| {
-                GrainsError::Io {
-                    message: m,
-                    path: p.clone(),
-                }
-            })?),
+            (None, Some(p)) => {
+                Some(
+                    crate::observe::rheology::read_mu_c(p).map_err(|m| GrainsError::Io {
+                        message: m,
+                        path: p.clone(),
+                    })?,
+                )
+            }
             (None, None) => None,
         };
         let mu_p = if s.contact.tangential_ratio > 0.0 {

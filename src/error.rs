@@ -52,6 +52,11 @@ pub enum GrainsError {
         /// The path concerned.
         path: String,
     },
+    /// The watchdog stopped a run that went unphysical (exit status 3).
+    Halted {
+        /// The watchdog's diagnostic.
+        message: String,
+    },
     /// A plugin named by the scenario that this binary does not have.
     UnknownPlugin {
         /// The file.
@@ -76,10 +81,12 @@ impl GrainsError {
         }
     }
 
-    /// The process exit status for this error: 2 for bad input, 1 for I/O.
+    /// The process exit status for this error: 2 for bad input, 1 for I/O,
+    /// 3 for a run the watchdog stopped.
     pub fn exit_code(&self) -> i32 {
         match self {
             GrainsError::Io { .. } => 1,
+            GrainsError::Halted { .. } => 3,
             _ => 2,
         }
     }
@@ -108,6 +115,7 @@ impl fmt::Display for GrainsError {
                 message,
             } => write!(f, "{origin}:{position}: field `{field}`: {message}"),
             GrainsError::Io { message, path } => write!(f, "{path}: {message}"),
+            GrainsError::Halted { message } => write!(f, "run stopped: {message}"),
             GrainsError::UnknownPlugin {
                 origin,
                 name,

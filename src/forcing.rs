@@ -26,6 +26,8 @@ pub struct ZoneForce {
     pub offset: f64,
     /// Total force the zone applied at the last step.
     pub applied: DVec2,
+    /// Work the zone did on the grains at the last step, Σ f · v dt.
+    pub work: f64,
 }
 
 /// A z profile of a zone kind.
@@ -123,7 +125,9 @@ pub fn zone_system<K: ZoneProfile>(
     mut store: ResMut<GrainStore>,
     mut zones: Query<(&mut ZoneForce, &K)>,
     walls: Query<&WallBody>,
+    clock: Res<crate::clock::Clock>,
 ) {
+    let dt = clock.dt;
     let mut wz = [(false, 0.0); 2];
     let mut nw = 0;
     for w in &walls {
@@ -143,6 +147,7 @@ pub fn zone_system<K: ZoneProfile>(
         let per_mass = zone.scale == Scale::PerMass;
         let amp = zone.amplitude;
         let mut total = DVec2::ZERO;
+        let mut work = 0.0;
         for k in 0..st.len() {
             if st.body[k] != FREE {
                 continue;
@@ -158,7 +163,9 @@ pub fn zone_system<K: ZoneProfile>(
             let fv = f * dir;
             st.force[k] += fv;
             total += fv;
+            work += fv.dot(st.vel_pred[k]) * dt;
         }
         zone.applied = total;
+        zone.work = work;
     }
 }

@@ -28,6 +28,7 @@ pub mod sim;
 pub mod store;
 pub mod study;
 pub mod walls;
+pub mod watchdog;
 
 pub use error::GrainsError;
 pub use plugin::{PluginRegistry, SimBuilder, SimPlugin};

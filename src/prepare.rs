@@ -58,7 +58,7 @@ pub fn shear_cell(s: &Scenario) -> Packing {
     let a0 = (PI * mean_d2 / (2.0 * 3f64.sqrt() * s.cell.initial_packing_fraction)).sqrt();
     let ncol = ((width / a0).floor() as usize).max(1);
     let a = width / ncol as f64;
-    let a = if a < d_max {
+    let a = if a < d_max && !s.cell.allow_overlaps {
         width / ((width / d_max).floor().max(1.0))
     } else {
         a

@@ -105,6 +105,10 @@ pub struct Meta {
     pub strain: f64,
     /// Neighbour-list builds.
     pub neighbor_builds: u64,
+    /// Energy closure error since shearing began, when the budget is measured.
+    pub energy_closure: Option<f64>,
+    /// Why the watchdog stopped the run (status `failed`).
+    pub failure: Option<crate::watchdog::Diagnostic>,
     /// The scheduled systems.
     pub systems: Vec<SystemInfo>,
 }
@@ -214,6 +218,7 @@ impl Simulation {
             })?;
         }
         let mut plugins = plugins_for(s, wall_z.is_some());
+        plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
         if wall_z.is_some() {
             plugins.push(Box::new(StrainPlugin));
         }
@@ -303,14 +308,27 @@ impl Simulation {
         });
     }
 
-    /// Advance `n` steps.
+    /// Advance `n` steps, or fewer if the watchdog trips.
     pub fn steps(&mut self, n: u64) {
         let (world, schedule) = (&mut self.world, &mut self.schedule);
         self.pool.install(|| {
             for _ in 0..n {
                 schedule.run(world);
+                if world
+                    .get_resource::<crate::watchdog::Watchdog>()
+                    .is_some_and(|w| w.tripped.is_some())
+                {
+                    break;
+                }
             }
         });
+    }
+
+    /// Why the watchdog stopped the run, if it did.
+    pub fn halted(&self) -> Option<&crate::watchdog::Diagnostic> {
+        self.world
+            .get_resource::<crate::watchdog::Watchdog>()
+            .and_then(|w| w.tripped.as_ref())
     }
 
     /// Advance one step.
@@ -366,7 +384,7 @@ impl Simulation {
         let mut piston = true;
         let mut sigma_mean = 0.0;
         let mut gap = 0.0;
-        while done < max_steps && !stop.load(Ordering::Relaxed) {
+        while done < max_steps && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
             // one time unit, sampling the wall stress every step
             let chunk = per_unit.min(max_steps - done);
             {
@@ -487,6 +505,11 @@ impl Simulation {
             prepare,
             strain: clock.strain,
             neighbor_builds: self.world.resource::<NeighborList>().builds,
+            energy_closure: self
+                .world
+                .get_resource::<crate::observe::energy::EnergyBudget>()
+                .map(|e| e.closure_since_shear()),
+            failure: self.halted().cloned(),
             systems: self.systems.clone(),
         }
     }
@@ -537,7 +560,7 @@ impl Simulation {
                 self.start_measure();
             }
             let mut done = 0;
-            while done < total && !stop.load(Ordering::Relaxed) {
+            while done < total && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
                 let n = chunk.min(total - done);
                 self.steps(n);
                 done += n;
@@ -550,11 +573,22 @@ impl Simulation {
                 });
             }
         }
-        let status = if stop.load(Ordering::Relaxed) {
+        let status = if self.halted().is_some() {
+            "failed"
+        } else if stop.load(Ordering::Relaxed) {
             "interrupted"
         } else {
             "completed"
         };
+        if self
+            .world
+            .contains_resource::<crate::observe::energy::EnergyBudget>()
+        {
+            self.world
+                .resource_scope(|world, mut e: Mut<crate::observe::energy::EnergyBudget>| {
+                    e.snapshot(world.resource::<GrainStore>());
+                });
+        }
         if let Some(p) = self.world.get_resource::<Profiles>() {
             p.write().map_err(|e| GrainsError::Io {
                 message: format!("cannot write profiles: {e}"),

@@ -14,6 +14,7 @@
 //!   relaxation time `c n d / k_n = 2 β n √(m̄/k_n)` is of the order of the
 //!   elastic crossing time of the n layers, far below the shear time 1/γ̇.
 
+use crate::broad_phase::NeighborList;
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -33,6 +34,12 @@ pub struct WallBody {
     pub vz: f64,
     /// Total contact force the grains exert on the wall this step.
     pub force: DVec2,
+    /// Work the wall did on the grains this step: −½(F₀ + F) · v dt, the
+    /// trapezoidal rule over the forces before and after the step, with the
+    /// velocity the wall moved at during the step (before the servo updates
+    /// it). The trapezoid matters: v_z is correlated with F, and F·v alone
+    /// would bias the budget by the variance of F.
+    pub work: f64,
 }
 
 /// Marks the wall whose z is servo-controlled.
@@ -69,14 +76,22 @@ pub struct ServoTarget {
     pub sigma_samples: u64,
 }
 
-/// Sum the contact forces on each wall's grains (set `WallControl`).
-pub fn wall_force_system(store: Res<GrainStore>, mut walls: Query<&mut WallBody>) {
+/// Sum the contact forces on each wall's grains and the wall's work (set
+/// `WallControl`, before the servo).
+pub fn wall_force_system(
+    store: Res<GrainStore>,
+    clock: Res<crate::clock::Clock>,
+    mut walls: Query<&mut WallBody>,
+) {
     for mut w in &mut walls {
         let side = if w.bottom { 0 } else { 1 };
-        w.force = store.wall_slots[side]
+        let f: DVec2 = store.wall_slots[side]
             .iter()
             .map(|&k| store.force[k as usize])
             .sum();
+        let avg = 0.5 * (w.force + f);
+        w.force = f;
+        w.work = -(avg.x * w.vx + avg.y * w.vz) * clock.dt;
     }
 }
 
@@ -98,9 +113,42 @@ pub fn wall_shear_stress(w: &WallBody, width: f64) -> f64 {
     }
 }
 
+/// The stiffness of the contact dashpots against the wall's normal motion:
+/// Σ c_k n_z² over the wall's contacts whose dashpot is active (force not cut
+/// at zero). The wall force responds to the wall speed as `−C_d Δv_z`.
+pub fn wall_dashpot(store: &GrainStore, list: &NeighborList, side: usize) -> f64 {
+    let mut cd = 0.0;
+    let mut add = |k: usize| {
+        let o = &list.out[k];
+        if o.fn_mag > 0.0 {
+            let p = &list.pairs[k];
+            let d = store.min_image(store.pos[p.j as usize] - store.pos[p.i as usize]);
+            let nz = d.y / d.length();
+            cd += p.damp * nz * nz;
+        }
+    };
+    for &s in &store.wall_slots[side] {
+        let s = s as usize;
+        for k in list.row_start[s]..list.row_start[s + 1] {
+            add(k as usize);
+        }
+        for &k in &list.rev_pair[list.rev_start[s] as usize..list.rev_start[s + 1] as usize] {
+            add(k as usize);
+        }
+    }
+    cd
+}
+
 /// The pressure servo (set `WallControl`, after the force sums).
+///
+/// The update is implicit in the contact dashpots: the wall force depends on
+/// the wall's own speed through the dashpots of its contacts (`F(v) = F −
+/// C_d (v − v₀)`, see [`wall_dashpot`]); solving the servo law with that
+/// response removes the step-to-step chatter an explicit update shows when
+/// the dashpots are stiffer than the servo.
 pub fn servo_system(
     store: Res<GrainStore>,
+    list: Res<NeighborList>,
     mut target: ResMut<ServoTarget>,
     mut walls: Query<&mut WallBody, With<Servo>>,
 ) {
@@ -108,12 +156,17 @@ pub fn servo_system(
         let sigma = wall_normal_stress(&w, store.width);
         target.sigma_sum += sigma;
         target.sigma_samples += 1;
+        let side = if w.bottom { 0 } else { 1 };
         let sign = if w.bottom { -1.0 } else { 1.0 };
-        match target.mode {
-            ServoMode::Dashpot { c } => w.vz = sign * (sigma - target.pressure) / c,
-            ServoMode::Piston { mass } => {
-                w.vz += sign * (sigma - target.pressure) * store.width / mass * target.dt
-            }
-        }
+        let cd = wall_dashpot(&store, &list, side);
+        let l = store.width;
+        // outward speed u = sign · v_z; outward force excess (σ − P) L
+        let u0 = sign * w.vz;
+        let excess = (sigma - target.pressure) * l;
+        let u = match target.mode {
+            ServoMode::Dashpot { c } => (excess + cd * u0) / (c * l + cd),
+            ServoMode::Piston { mass } => u0 + target.dt * excess / (mass + cd * target.dt),
+        };
+        w.vz = sign * u;
     }
 }

@@ -6,7 +6,12 @@
 //! - `antisymmetry_tol`: max over bins of |u(z) + u(−z)| / V (bins with grains);
 //! - `wall_velocity_min`: the outermost bins with grains move with their wall: ±u/V ≥ this;
 //! - `packing_fraction`: bulk φ (bins at least 3 d from the walls) within (lo, hi);
-//! - `systems_present` / `systems_absent`: names in the scheduled systems.
+//! - `systems_present` / `systems_absent`: names in the scheduled systems;
+//! - `energy_closure_max`: the energy budget closes since shearing began;
+//! - `max_overlap`: the watchdog's overlap limit for the run (it checks every
+//!   `watchdog.every` steps, and also stops on any non-finite value).
+//!
+//! Every run must end `completed`: a run the watchdog stops fails its test.
 
 use grains::{LoadedScenario, SimOptions, Simulation};
 use serde::Deserialize;
@@ -23,6 +28,8 @@ struct Expect {
     packing_fraction: Option<Vec<f64>>,
     systems_present: Vec<String>,
     systems_absent: Vec<String>,
+    energy_closure_max: Option<f64>,
+    max_overlap: Option<f64>,
 }
 
 fn run_one(path: &std::path::Path) -> Result<(), String> {
@@ -58,6 +65,9 @@ fn run_one(path: &std::path::Path) -> Result<(), String> {
             &mut |_| {},
         )
         .map_err(|e| e.to_string())?;
+    if meta.status != "completed" {
+        return Err(format!("run ended {}: {:?}", meta.status, meta.failure));
+    }
     let prep = meta.prepare.clone().unwrap();
     let mut report = format!(
         "{}: prepare {} steps, gap {:.3}",
@@ -66,13 +76,21 @@ fn run_one(path: &std::path::Path) -> Result<(), String> {
     if exp.prepare_converged && !prep.converged {
         return Err(format!("preparation did not converge: {prep:?}"));
     }
-    let pw = l.scenario.walls.pressure;
+    if let Some(max) = exp.energy_closure_max {
+        let c = meta.energy_closure.ok_or("no energy budget")?;
+        report += &format!(", energy closure {c:.2e}");
+        if !(c < max) {
+            return Err(format!("{report}: energy closure {c} above {max}"));
+        }
+    }
     let v = l.scenario.walls.speed;
     if let Some(tol) = exp.wall_stress_rel_tol {
         let ts = sim.timeseries().ok_or("no time series")?;
         let rows: Vec<_> = ts.phase_rows(2).collect();
         let mean = rows.iter().map(|r| r.sigma_top).sum::<f64>() / rows.len() as f64;
-        report += &format!(", <σ_top> = {mean:.4}");
+        // compare with the imposed P_w of the same rows (it may step during a run)
+        let pw = rows.iter().map(|r| r.pressure).sum::<f64>() / rows.len() as f64;
+        report += &format!(", <σ_top> = {mean:.4} (P_w {pw:.3})");
         if ((mean - pw) / pw).abs() > tol {
             return Err(format!("{report}: mean wall stress {mean} vs P_w {pw}"));
         }

@@ -65,6 +65,8 @@ pub struct NeighborList {
     pub builds: u64,
     /// Force a rebuild at the next broad-phase run.
     pub dirty: bool,
+    /// Per-chunk energy sums of the contact kernel (reused every step).
+    pub chunk_energy: Vec<crate::contact::ContactEnergy>,
 }
 
 impl NeighborList {
@@ -148,25 +150,36 @@ impl NeighborList {
         }
 
         let np = self.pairs.len();
-        self.out.clear();
+        let old_out = std::mem::take(&mut self.out);
         self.out.resize(np, PairForce::default());
         self.hist.clear();
         if self.keep_history {
             self.hist.resize(np, DVec2::ZERO);
-            if !old_pairs.is_empty() {
-                for (k, p) in self.pairs.iter().enumerate() {
-                    let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
-                    let (lo, hi, sign) = if oa < ob {
-                        (oa, ob, 1.0)
-                    } else {
-                        (ob, oa, -1.0)
-                    };
-                    let (s, e) = (old_row[lo] as usize, old_row[lo + 1] as usize);
-                    for q in s..e {
-                        if old_pairs[q].j as usize == hi {
-                            self.hist[k] = sign * old_hist[q];
-                            break;
+        }
+        // carry each surviving pair's history and last kernel output over
+        // (the energy budget needs the previous overlap and force)
+        if !old_pairs.is_empty() {
+            for (k, p) in self.pairs.iter().enumerate() {
+                let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
+                let (lo, hi, sign) = if oa < ob {
+                    (oa, ob, 1.0)
+                } else {
+                    (ob, oa, -1.0)
+                };
+                let (s, e) = (old_row[lo] as usize, old_row[lo + 1] as usize);
+                for q in s..e {
+                    if old_pairs[q].j as usize == hi {
+                        let mut o = old_out[q];
+                        // per-pair vectors and torques flip with the orientation
+                        o.f *= sign;
+                        if sign < 0.0 {
+                            std::mem::swap(&mut o.ti, &mut o.tj);
                         }
+                        self.out[k] = o;
+                        if self.keep_history {
+                            self.hist[k] = sign * old_hist[q];
+                        }
+                        break;
                     }
                 }
             }

@@ -8,5 +8,8 @@ pub mod normal;
 pub mod params;
 pub mod tangential;
 
-pub use kernel::{contact_system, gather_forces};
+pub use kernel::{
+    ContactEnergy, StepContactEnergy, compute_contacts, compute_contacts_with_energy,
+    contact_energy_system, contact_system, gather_forces,
+};
 pub use params::ContactParams;

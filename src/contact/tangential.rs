@@ -6,8 +6,11 @@
 use glam::DVec2;
 
 /// Advance the spring `s` by the tangential relative velocity `vt` over `dt`
-/// and return the tangential force on the first grain together with whether
-/// the contact slides.
+/// and return the tangential force on the first grain, whether the contact
+/// slides, and the energy the slip dissipated this step: the trapezoidal
+/// work of the spring force on the tangential displacement minus the change
+/// of the spring's energy, `k_t ½(s₀ + s)·v_t dt − ½ k_t (|s|² − |s₀|²)`,
+/// which is exactly zero while the contact sticks.
 #[inline(always)]
 pub fn tangential_force(
     s: &mut DVec2,
@@ -17,7 +20,7 @@ pub fn tangential_force(
     kt: f64,
     mu: f64,
     fn_mag: f64,
-) -> (DVec2, bool) {
+) -> (DVec2, bool, f64) {
     // keep the spring in the tangent plane, preserving its length
     let len2 = s.length_squared();
     if len2 > 0.0 {
@@ -29,6 +32,7 @@ pub fn tangential_force(
             DVec2::ZERO
         };
     }
+    let s0 = *s;
     *s += vt * dt;
     let mut ft = -kt * *s;
     let cap = mu * fn_mag;
@@ -36,8 +40,9 @@ pub fn tangential_force(
     if f2 > cap * cap {
         ft *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
         *s = if kt > 0.0 { -ft / kt } else { DVec2::ZERO };
-        (ft, true)
+        let lost = 0.5 * kt * ((s0 + *s).dot(vt) * dt - (s.length_squared() - s0.length_squared()));
+        (ft, true, lost)
     } else {
-        (ft, false)
+        (ft, false, 0.0)
     }
 }

@@ -30,6 +30,30 @@ pub struct Scenario {
     pub observables: Vec<Observable>,
     /// Extra plugins by name, each with its own parameters.
     pub plugins: Vec<PluginSpec>,
+    /// Limits that stop a run that has gone unphysical.
+    pub watchdog: WatchdogSpec,
+}
+
+/// Limits of the watchdog (see `watchdog`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct WatchdogSpec {
+    /// Check every this many steps.
+    pub every: u64,
+    /// Largest overlap as a fraction of the pair's mean diameter.
+    pub max_overlap: f64,
+    /// Largest energy closure error since shearing began (when measured).
+    pub max_energy_closure: f64,
+}
+
+impl Default for WatchdogSpec {
+    fn default() -> Self {
+        Self {
+            every: 100,
+            max_overlap: 0.05,
+            max_energy_closure: 0.05,
+        }
+    }
 }
 
 impl Default for Scenario {
@@ -47,8 +71,10 @@ impl Default for Scenario {
             observables: vec![
                 Observable::TimeSeries(TimeSeriesSpec::default()),
                 Observable::Profiles(ProfilesSpec::default()),
+                Observable::EnergyBudget(EnergyBudgetSpec::default()),
             ],
             plugins: Vec::new(),
+            watchdog: WatchdogSpec::default(),
         }
     }
 }
@@ -86,6 +112,9 @@ pub struct CellSpec {
     pub width: f64,
     /// Packing fraction of the loose random start before compression.
     pub initial_packing_fraction: f64,
+    /// Accept a start denser than a non-overlapping lattice allows: the
+    /// grains then start overlapping and must relax (a stability test).
+    pub allow_overlaps: bool,
 }
 
 impl Default for CellSpec {
@@ -93,6 +122,7 @@ impl Default for CellSpec {
         Self {
             width: 40.0,
             initial_packing_fraction: 0.6,
+            allow_overlaps: false,
         }
     }
 }
@@ -397,6 +427,23 @@ pub enum Observable {
     /// the central line, time series of ⟨Γ̇⟩ and δΓ̇ and their PDFs (see
     /// `observe::gammadot`).
     ShearRateField(ShearRateFieldSpec),
+    /// Energy budget: work of walls and body forces, kinetic and elastic
+    /// energy, dissipation, and the closure error (see `observe::energy`).
+    EnergyBudget(EnergyBudgetSpec),
+}
+
+/// Settings of the energy budget.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnergyBudgetSpec {
+    /// Write a row every this many steps (the budget itself is accumulated every step).
+    pub every: u64,
+}
+
+impl Default for EnergyBudgetSpec {
+    fn default() -> Self {
+        Self { every: 1000 }
+    }
 }
 
 /// Settings of the time series.

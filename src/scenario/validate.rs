@@ -153,16 +153,23 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     // the loose start is a jittered hexagonal lattice of pitch ≥ d_max
     let mean_d2 = g.diameter * g.diameter * (1.0 + g.polydispersity * g.polydispersity / 3.0);
     let phi_max = PI * mean_d2 / (2.0 * 3f64.sqrt() * d_max * d_max);
-    if !(phi0 > 0.0 && phi0 <= phi_max) {
+    let phi_cap = if cell.allow_overlaps { 0.95 } else { phi_max };
+    if !(phi0 > 0.0 && phi0 <= phi_cap) {
         return Err(c.err(
             "cell.initial_packing_fraction",
             format!(
-                "must be in (0, {phi_max:.3}] so that the {} grains fit the cell without overlap, got {phi0}",
+                "must be in (0, {phi_cap:.3}] so that the {} grains fit the cell without overlap (set cell.allow_overlaps: true for an overlapping start, up to 0.95), got {phi0}",
                 g.count
             ),
         ));
     }
 
+    let wd = &s.watchdog;
+    if wd.every == 0 {
+        return Err(c.err("watchdog.every", "must be at least 1"));
+    }
+    c.positive("watchdog.max_overlap", wd.max_overlap)?;
+    c.positive("watchdog.max_energy_closure", wd.max_energy_closure)?;
     let r = &s.run;
     c.positive("run.max_prepare_time", r.max_prepare_time)?;
     c.positive("run.prepare_tolerance", r.prepare_tolerance)?;
@@ -179,6 +186,11 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
         match o {
             Observable::TimeSeries(ts) => {
                 if ts.every == 0 {
+                    return Err(c.err(&format!("observables[{i}].every"), "must be at least 1"));
+                }
+            }
+            Observable::EnergyBudget(e) => {
+                if e.every == 0 {
                     return Err(c.err(&format!("observables[{i}].every"), "must be at least 1"));
                 }
             }

@@ -1,0 +1,200 @@
+//! The energy budget: over any window, the work done on the grains by the
+//! walls and by the body forces balances the change of kinetic energy
+//! (translational and rotational), the change of elastic energy stored in
+//! the normal and tangential springs, and the energy dissipated by the normal
+//! law (dashpot and no-tension cut) and by Coulomb sliding:
+//!
+//! `W_walls + W_body = ΔE_kin + ΔE_el + D_normal + D_slip + residual`.
+//!
+//! The relative residual `|residual| / W` is the closure error, a measure of
+//! the integration error; it is written to `energy.csv` and `meta.json`.
+//! Work is accumulated every step (forces with the velocities the force
+//! evaluation used); energies are evaluated at the sampling steps.
+
+use crate::clock::{Clock, Phase};
+use crate::contact::StepContactEnergy;
+use crate::error::GrainsError;
+use crate::forcing::ZoneForce;
+use crate::output::CsvFile;
+use crate::plugin::{SimBuilder, SimPlugin};
+use crate::schedule::StepSet;
+use crate::store::GrainStore;
+use crate::walls::WallBody;
+use bevy_ecs::prelude::*;
+use serde::Serialize;
+
+/// Cumulative energy terms since the start of the run.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct EnergyTotals {
+    /// Step.
+    pub step: u64,
+    /// Work done on the grains by the walls.
+    pub w_walls: f64,
+    /// Work done by the body forces.
+    pub w_body: f64,
+    /// Kinetic energy (translation + rotation) of the free grains now.
+    pub kinetic: f64,
+    /// Elastic energy in the contact springs now.
+    pub elastic: f64,
+    /// Energy dissipated by the normal law.
+    pub d_normal: f64,
+    /// Energy dissipated by sliding.
+    pub d_slip: f64,
+}
+
+impl EnergyTotals {
+    /// The budget over the window from `a` to `self`: (input work, residual).
+    pub fn window(&self, a: &EnergyTotals) -> (f64, f64) {
+        let w = (self.w_walls - a.w_walls) + (self.w_body - a.w_body);
+        let r = w
+            - (self.kinetic - a.kinetic)
+            - (self.elastic - a.elastic)
+            - (self.d_normal - a.d_normal)
+            - (self.d_slip - a.d_slip);
+        (w, r)
+    }
+
+    /// The closure error |residual| / |W| over the window from `a` (NaN without work).
+    pub fn closure(&self, a: &EnergyTotals) -> f64 {
+        let (w, r) = self.window(a);
+        if w.abs() > 0.0 {
+            r.abs() / w.abs()
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// The energy-budget observable.
+#[derive(Resource)]
+pub struct EnergyBudget {
+    /// Row interval in steps.
+    pub every: u64,
+    /// Running totals (energies as of the last sample).
+    pub now: EnergyTotals,
+    /// Totals when shearing started (the window `meta.json` reports).
+    pub at_shear_start: Option<EnergyTotals>,
+    /// Every row written.
+    pub rows: Vec<EnergyTotals>,
+    file: Option<CsvFile>,
+}
+
+impl EnergyBudget {
+    /// The closure error since shearing started (or since the start of the
+    /// run), at the last sampled row: the kinetic energy is only evaluated at
+    /// rows, so the row is the last consistent snapshot.
+    pub fn closure_since_shear(&self) -> f64 {
+        let a = self.at_shear_start.unwrap_or_default();
+        match self.rows.last() {
+            Some(r) if r.step >= a.step => r.closure(&a),
+            _ => f64::NAN,
+        }
+    }
+
+    /// Evaluate the kinetic energy now and record a row (the run calls this
+    /// at its end, so that the reported closure covers the whole run).
+    pub fn snapshot(&mut self, st: &GrainStore) {
+        self.now.kinetic = kinetic(st);
+        if self.rows.last().map(|r| r.step) != Some(self.now.step) {
+            self.rows.push(self.now);
+        }
+    }
+}
+
+/// Kinetic plus elastic energy right now (used at the sampling steps).
+fn kinetic(st: &GrainStore) -> f64 {
+    let (a, b) = st.kinetic_energy();
+    a + b
+}
+
+/// Accumulate the budget every step and write a row every `every` steps (set `Observe`).
+pub fn energy_system(
+    mut eb: ResMut<EnergyBudget>,
+    store: Res<GrainStore>,
+    contact: Res<StepContactEnergy>,
+    clock: Res<Clock>,
+    walls: Query<&WallBody>,
+    zones: Query<&ZoneForce>,
+) {
+    let ww: f64 = walls.iter().map(|w| w.work).sum();
+    let wb: f64 = zones.iter().map(|z| z.work).sum();
+    let c = contact.0;
+    let first_shear_step = clock.phase != Phase::Prepare && eb.at_shear_start.is_none();
+    {
+        let n = &mut eb.now;
+        n.step = clock.step;
+        n.w_walls += ww;
+        n.w_body += wb;
+        n.d_normal += c.normal_dissipation;
+        n.d_slip += c.slip_dissipation;
+        n.elastic = c.elastic;
+    }
+    if first_shear_step || clock.step % eb.every == 0 {
+        eb.now.kinetic = kinetic(&store);
+    }
+    if first_shear_step {
+        eb.at_shear_start = Some(eb.now);
+    }
+    if clock.step % eb.every == 0 {
+        let row = eb.now;
+        let base = eb.at_shear_start.unwrap_or_default();
+        let (w, r) = row.window(&base);
+        if let Some(f) = eb.file.as_mut() {
+            f.line(&format!(
+                "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.6e},{:.6e}",
+                row.step,
+                clock.time,
+                clock.phase.name(),
+                row.w_walls,
+                row.w_body,
+                row.kinetic,
+                row.elastic,
+                row.d_normal,
+                row.d_slip,
+                r,
+                if w != 0.0 {
+                    r.abs() / w.abs()
+                } else {
+                    f64::NAN
+                }
+            ));
+        }
+        eb.rows.push(row);
+    }
+}
+
+/// The energy-budget plugin: schedules [`energy_system`]; the contact plugin
+/// switches to its energy-accounting kernel when this observable is asked for.
+pub struct EnergyBudgetPlugin(pub u64);
+
+impl SimPlugin for EnergyBudgetPlugin {
+    fn name(&self) -> String {
+        "energy_budget".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let file = match b.out_dir.as_deref() {
+            Some(d) => Some(
+                CsvFile::create(
+                    &d.join("energy.csv"),
+                    "# cumulative since t = 0; residual and closure over the window since shearing began; units P*d^2",
+                    "step,time,phase,w_walls,w_body,kinetic,elastic,d_normal,d_slip,residual,closure",
+                )
+                .map_err(|e| GrainsError::Io {
+                    message: format!("cannot create energy.csv: {e}"),
+                    path: d.display().to_string(),
+                })?,
+            ),
+            None => None,
+        };
+        b.insert_resource(StepContactEnergy::default());
+        b.insert_resource(EnergyBudget {
+            every: self.0,
+            now: EnergyTotals::default(),
+            at_shear_start: None,
+            rows: Vec::new(),
+            file,
+        });
+        b.add_system(StepSet::Observe, energy_system);
+        Ok(())
+    }
+}
