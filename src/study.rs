@@ -1273,7 +1273,7 @@ pub enum StudyCommand {
     Accuracy {
         /// Scenario file (RON), e.g. scenarios/accuracy_cell.ron.
         scenario: PathBuf,
-        /// Output folder (default: runs/accuracy_<scenario name>).
+        /// Output folder (default: `runs/accuracy_<scenario name>`).
         #[arg(long)]
         out: Option<PathBuf>,
         /// 3 points per axis and at most 1 + 2 strain units (about 2 minutes on the accuracy cell).
