@@ -107,7 +107,12 @@ impl SimPlugin for ServoPlugin {
             st.wall_slots[1].iter().map(|&k| st.mass[k as usize]).sum()
         };
         let dt = b.world.resource::<crate::clock::Clock>().dt;
+        let n_wall = b.world.resource::<crate::store::GrainStore>().wall_slots[1].len() as f64;
+        let g = &b.scenario.grains;
+        let m_mean = g.density * std::f64::consts::PI * g.diameter * g.diameter / 4.0;
+        let prefactor = b.world.resource::<crate::contact::ContactParams>().damp_prefactor;
         b.insert_resource(ServoTarget {
+            contact_damping: n_wall * prefactor * m_mean.sqrt(),
             pressure: w.pressure,
             mode: crate::walls::ServoMode::Piston { mass },
             dt,

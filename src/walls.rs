@@ -14,7 +14,6 @@
 //!   relaxation time `c n d / k_n = 2 β n √(m̄/k_n)` is of the order of the
 //!   elastic crossing time of the n layers, far below the shear time 1/γ̇.
 
-use crate::broad_phase::NeighborList;
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -70,6 +69,9 @@ pub struct ServoTarget {
     pub mode: ServoMode,
     /// Time step (for the piston).
     pub dt: f64,
+    /// Dashpot of the wall's contacts against its normal motion, taken as
+    /// one contact per wall grain, N_w · 2ζ√(k_n m̄), for the implicit update.
+    pub contact_damping: f64,
     /// Σ σ_zz on the servo wall since the last reset (for averages).
     pub sigma_sum: f64,
     /// Samples in `sigma_sum`.
@@ -113,42 +115,17 @@ pub fn wall_shear_stress(w: &WallBody, width: f64) -> f64 {
     }
 }
 
-/// The stiffness of the contact dashpots against the wall's normal motion:
-/// Σ c_k n_z² over the wall's contacts whose dashpot is active (force not cut
-/// at zero). The wall force responds to the wall speed as `−C_d Δv_z`.
-pub fn wall_dashpot(store: &GrainStore, list: &NeighborList, side: usize) -> f64 {
-    let mut cd = 0.0;
-    let mut add = |k: usize| {
-        let o = &list.out[k];
-        if o.fn_mag > 0.0 {
-            let p = &list.pairs[k];
-            let d = store.min_image(store.pos[p.j as usize] - store.pos[p.i as usize]);
-            let nz = d.y / d.length();
-            cd += p.damp * nz * nz;
-        }
-    };
-    for &s in &store.wall_slots[side] {
-        let s = s as usize;
-        for k in list.row_start[s]..list.row_start[s + 1] {
-            add(k as usize);
-        }
-        for &k in &list.rev_pair[list.rev_start[s] as usize..list.rev_start[s + 1] as usize] {
-            add(k as usize);
-        }
-    }
-    cd
-}
-
 /// The pressure servo (set `WallControl`, after the force sums).
 ///
 /// The update is implicit in the contact dashpots: the wall force depends on
-/// the wall's own speed through the dashpots of its contacts (`F(v) = F −
-/// C_d (v − v₀)`, see [`wall_dashpot`]); solving the servo law with that
-/// response removes the step-to-step chatter an explicit update shows when
-/// the dashpots are stiffer than the servo.
+/// the wall's own speed through the dashpots of its contacts, `F(v) ≈ F −
+/// C (v − v₀)`. An explicit update chatters at the step period when those
+/// dashpots are stiffer than the servo; solving the servo law with that
+/// response removes the chatter. `C` ([`ServoTarget::contact_damping`]) is a
+/// constant (the dashpot of one contact per wall grain): a fluctuating
+/// estimate would correlate with the wall's acceleration and bias ⟨σ_zz⟩.
 pub fn servo_system(
     store: Res<GrainStore>,
-    list: Res<NeighborList>,
     mut target: ResMut<ServoTarget>,
     mut walls: Query<&mut WallBody, With<Servo>>,
 ) {
@@ -156,9 +133,8 @@ pub fn servo_system(
         let sigma = wall_normal_stress(&w, store.width);
         target.sigma_sum += sigma;
         target.sigma_samples += 1;
-        let side = if w.bottom { 0 } else { 1 };
         let sign = if w.bottom { -1.0 } else { 1.0 };
-        let cd = wall_dashpot(&store, &list, side);
+        let cd = target.contact_damping;
         let l = store.width;
         // outward speed u = sign · v_z; outward force excess (σ − P) L
         let u0 = sign * w.vz;

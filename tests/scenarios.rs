@@ -38,6 +38,10 @@ fn run_one(path: &std::path::Path) -> Result<(), String> {
     let exp: Expect = grains::scenario::ron_options()
         .from_str(&std::fs::read_to_string(&exp_path).map_err(|e| format!("{exp_path:?}: {e}"))?)
         .map_err(|e| format!("{exp_path:?}: {e}"))?;
+    let mut l = l;
+    if let Some(m) = exp.max_overlap {
+        l.scenario.watchdog.max_overlap = m;
+    }
     let mut sim = Simulation::new(
         &l,
         &SimOptions {

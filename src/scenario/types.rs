@@ -175,7 +175,7 @@ impl Default for WallsSpec {
         Self {
             speed: 0.5,
             pressure: 1.0,
-            servo_damping: 0.1,
+            servo_damping: 0.01,
             pressure_steps: Vec::new(),
         }
     }
