@@ -187,3 +187,13 @@ fn shipped_scenarios_are_valid() {
         assert_eq!(back.scenario, l.scenario);
     }
 }
+
+/// The scenario example in README.md is valid.
+#[test]
+fn readme_example_is_valid() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let start = readme.find("```ron").expect("a ron example") + 6;
+    let end = start + readme[start..].find("```").unwrap();
+    LoadedScenario::from_str(&readme[start..end], "README.md").unwrap_or_else(|e| panic!("{e}"));
+}
