@@ -637,3 +637,80 @@ fn gammadot_bulk_average_matches_velocity_profile() {
     assert!((mean.value / weighted - 1.0).abs() < 0.05);
     assert!(mean.error.is_finite() && mean.error < 0.05 * mean.value);
 }
+
+/// Across each micro-rheometer line the shear stress jumps by the applied
+/// force per length: τ(above) − τ(below) = −F_x / L (x-momentum balance
+/// ∂σ_xz/∂z = f_x with compression-positive σ, and τ = −σ_xz), with F_x the
+/// time-averaged force of the line's zone.
+#[test]
+fn shear_stress_jumps_by_the_micro_rheometer_force() {
+    use grains::forcing::ZoneForce;
+    let src = "(
+        name: \"mr\", seed: 13,
+        grains: (count: 300),
+        cell: (width: 15.0),
+        walls: (speed: 1.0),
+        forcing: [MicroRheometer(amplitude: 0.2, half_height: 4.0, width: 1.0)],
+        observables: [Rheology(every: 10, bin_width: 1.0)],
+    )";
+    let l = LoadedScenario::from_str(src, "test").unwrap();
+    let mut sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(sim.prepare(&AtomicBool::new(false), &mut |_| {}).converged);
+    sim.start_shear();
+    let warm = sim.steps_for_strain(2.0);
+    sim.steps(warm);
+    sim.start_measure();
+    let n = sim.steps_for_strain(4.0) / 10;
+    let (mut f_top, mut f_bot) = (0.0, 0.0);
+    for _ in 0..n {
+        sim.steps(10);
+        let mut q = sim.world.query::<&ZoneForce>();
+        for z in q.iter(&sim.world) {
+            if z.name == "mr_top" {
+                f_top += z.applied.x;
+            } else if z.name == "mr_bottom" {
+                f_bot += z.applied.x;
+            }
+        }
+    }
+    let width = l.scenario.cell.width;
+    let (jt, jb) = (f_top / n as f64 / width, f_bot / n as f64 / width);
+    let r = sim.world.resource::<Rheology>().result();
+    let z = r.z.clone();
+    let tau = r.col("tau").to_vec();
+    let at = |z0: f64| {
+        let k = (0..z.len())
+            .min_by(|&a, &b| (z[a] - z0).abs().total_cmp(&(z[b] - z0).abs()))
+            .unwrap();
+        tau[k]
+    };
+    let (above, centre, below) = (at(6.5), at(0.0), at(-6.5));
+    eprintln!(
+        "τ above {:.4}±{:.4}, centre {:.4}±{:.4}, below {:.4}±{:.4}; F/L top {jt:.4}, bottom {jb:.4}",
+        above.value, above.error, centre.value, centre.error, below.value, below.error
+    );
+    assert!(
+        jt < 0.0 && jb > 0.0,
+        "the lines push left (top) and right (bottom)"
+    );
+    let tol = |a: f64, e: f64| 0.15 * a.abs() + 3.0 * e;
+    let d_top = above.value - centre.value;
+    let d_bot = centre.value - below.value;
+    assert!(
+        (d_top + jt).abs() < tol(jt, above.error.hypot(centre.error)),
+        "jump across the top line {d_top} vs −F/L {}",
+        -jt
+    );
+    assert!(
+        (d_bot + jb).abs() < tol(jb, below.error.hypot(centre.error)),
+        "jump across the bottom line {d_bot} vs −F/L {}",
+        -jb
+    );
+}
