@@ -24,10 +24,9 @@ pub struct Pair {
 pub struct PairForce {
     /// Force on `i` (the force on `j` is its opposite).
     pub f: DVec2,
-    /// Torque on `i`.
-    pub ti: f64,
-    /// Torque on `j`.
-    pub tj: f64,
+    /// Torque coefficient `c = n × f_t`: the torque on `i` is `r_i c`, the
+    /// torque on `j` is `r_j c` (unchanged when the pair is flipped).
+    pub t: f64,
     /// Overlap δ (> 0 when in contact).
     pub overlap: f64,
     /// Normal force magnitude.
@@ -170,11 +169,9 @@ impl NeighborList {
                 for q in s..e {
                     if old_pairs[q].j as usize == hi {
                         let mut o = old_out[q];
-                        // per-pair vectors and torques flip with the orientation
+                        // the force flips with the orientation (the torque
+                        // coefficient does not)
                         o.f *= sign;
-                        if sign < 0.0 {
-                            std::mem::swap(&mut o.ti, &mut o.tj);
-                        }
                         self.out[k] = o;
                         if self.keep_history {
                             self.hist[k] = sign * old_hist[q];

@@ -1,7 +1,11 @@
 //! The pair loop over the neighbour list and the fixed-order gather of
-//! per-pair forces onto grains. Work is split over rayon's pool; because each
-//! pair writes only its own slot and each grain sums its pairs in a fixed
-//! order, the result is bit-identical for any thread count.
+//! per-pair forces onto grains. The pairs are processed row by row (a row is
+//! the pairs whose first slot is one grain), in chunks of whole rows spread
+//! over rayon's pool; each pair writes only its own output slot, the row's
+//! sum is written to the row's grain as the row ends, and a second pass adds
+//! the pairs where a grain is second, in increasing pair order. The sums are
+//! therefore formed in the same fixed order for any thread count, and the
+//! result is bit-identical.
 
 use super::normal::normal_force;
 use super::params::ContactParams;
@@ -13,7 +17,10 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 use rayon::prelude::*;
 
-const PAIR_CHUNK: usize = 2048;
+/// Grains (rows) per chunk of the pair loop; chunk boundaries do not depend
+/// on the thread count.
+const ROW_CHUNK: usize = 256;
+/// Grains per chunk of the second gather pass.
 const GRAIN_CHUNK: usize = 1024;
 
 #[inline(always)]
@@ -46,29 +53,52 @@ impl ContactEnergy {
     }
 }
 
+/// The grain arrays the pair loop reads.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    pos: &'a [DVec2],
+    radius: &'a [f64],
+    vel_pred: &'a [DVec2],
+    omega_pred: &'a [f64],
+    vel: &'a [DVec2],
+    omega: &'a [f64],
+    width: f64,
+    half_width: f64,
+}
+
+/// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's output
+/// slot and returns its force on `i` and its torque coefficient `c` (torque
+/// `r c` on either grain); an open pair returns zeros.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
+    i: usize,
+    pi: DVec2,
+    ri: f64,
     p: &Pair,
     out: &mut PairForce,
     hist: &mut DVec2,
-    st: &GrainStore,
+    st: &View,
     prm: &ContactParams,
     dt: f64,
-    inv_w: f64,
     en: &mut ContactEnergy,
-) {
-    let (i, j) = (p.i as usize, p.j as usize);
-    let mut d = st.pos[j] - st.pos[i];
-    d.x -= st.width * (d.x * inv_w).round();
-    let (ri, rj) = (st.radius[i], st.radius[j]);
+) -> (DVec2, f64) {
+    let j = p.j as usize;
+    let mut d = st.pos[j] - pi;
+    // minimum image along x: the same image as `d.x - w round(d.x / w)` for
+    // any pair closer than half the period (all candidate pairs)
+    if d.x > st.half_width {
+        d.x -= st.width;
+    } else if d.x < -st.half_width {
+        d.x += st.width;
+    }
+    let rj = st.radius[j];
     let rs = ri + rj;
     let r2 = d.length_squared();
     if r2 >= rs * rs {
-        let mut gap = 0.0;
         if ENERGY {
             // keep the signed separation for the next step's bookkeeping
-            gap = rs - r2.sqrt();
+            let gap = rs - r2.sqrt();
             if out.state != 0 {
                 // opened during this step: its stored energy is gone, less the
                 // trapezoidal work its last force did over the step
@@ -78,18 +108,25 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
                     } else {
                         0.0
                     };
-                let w = 0.5 * pair_work(out, &PairForce::default(), st, i, j, dt);
+                let w = 0.5 * pair_work(out, &PairForce::default(), st, i, j, ri, rj, dt);
                 en.normal_dissipation += e0 - w;
             }
+            *out = PairForce {
+                overlap: gap,
+                ..PairForce::default()
+            };
+            if FRICTION {
+                *hist = DVec2::ZERO;
+            }
+        } else if out.state != 0 {
+            // opened this step (an open pair's slot and spring are zero
+            // already, so the common case writes nothing)
+            *out = PairForce::default();
+            if FRICTION {
+                *hist = DVec2::ZERO;
+            }
         }
-        *out = PairForce {
-            overlap: gap,
-            ..PairForce::default()
-        };
-        if FRICTION {
-            *hist = DVec2::ZERO;
-        }
-        return;
+        return (DVec2::ZERO, 0.0);
     }
     let dist = r2.sqrt();
     let n = d / dist;
@@ -99,7 +136,7 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     let vn = vrel.dot(n);
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
     let mut f = -fn_mag * n;
-    let (mut ti, mut tj, mut state) = (0.0, 0.0, 1u8);
+    let (mut c, mut state) = (0.0, 1u8);
     // energy stored in this pair before the step (the spring is rotated
     // into the tangent plane length-preserving, so |s| is the old one)
     let e_old = if ENERGY && out.state != 0 {
@@ -117,9 +154,7 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
         let vt = vrel - vn * n;
         let (ft, sliding, lost) = tangential_force(hist, n, vt, dt, prm.kt, prm.mu, fn_mag);
         f += ft;
-        let c = n.perp_dot(ft);
-        ti = ri * c;
-        tj = rj * c;
+        c = n.perp_dot(ft);
         if sliding {
             state = 2;
         }
@@ -130,8 +165,7 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     }
     *out = PairForce {
         f,
-        ti,
-        tj,
+        t: c,
         overlap: delta,
         fn_mag,
         state,
@@ -147,21 +181,32 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
             } else {
                 0.0
             };
-        let w = pair_work(&old, out, st, i, j, dt);
+        let w = pair_work(&old, out, st, i, j, ri, rj, dt);
         en.elastic += e_new;
         en.normal_dissipation += -w - (e_new - e_old);
     }
+    (f, c)
 }
 
 /// Work done on the two grains of a pair over the step by its force and
 /// torques, trapezoidal between the outputs `a` (previous step) and `b`
 /// (this step), on the step's displacements `v_{n+½} dt` and rotations.
 #[inline(always)]
-fn pair_work(a: &PairForce, b: &PairForce, st: &GrainStore, i: usize, j: usize, dt: f64) -> f64 {
+#[allow(clippy::too_many_arguments)]
+fn pair_work(
+    a: &PairForce,
+    b: &PairForce,
+    st: &View,
+    i: usize,
+    j: usize,
+    ri: f64,
+    rj: f64,
+    dt: f64,
+) -> f64 {
     let dr = (st.vel[i] - st.vel[j]) * dt;
     0.5 * ((a.f + b.f).dot(dr)
-        + (a.ti + b.ti) * st.omega[i] * dt
-        + (a.tj + b.tj) * st.omega[j] * dt)
+        + (ri * a.t + ri * b.t) * st.omega[i] * dt
+        + (rj * a.t + rj * b.t) * st.omega[j] * dt)
 }
 
 /// Compute every pair's force (law chosen at compile time) and gather them.
@@ -184,95 +229,172 @@ pub fn compute_contacts_with_energy<const FRICTION: bool>(
     contacts_impl::<FRICTION, true>(st, nl, prm, dt)
 }
 
+/// A raw pointer shared by the chunks of the pair loop, each of which
+/// touches a disjoint range of it.
+#[derive(Clone, Copy)]
+struct SharedMut<T>(*mut T);
+unsafe impl<T: Send> Send for SharedMut<T> {}
+unsafe impl<T: Send> Sync for SharedMut<T> {}
+impl<T> SharedMut<T> {
+    /// The elements `a..b`.
+    ///
+    /// # Safety
+    /// The range is in bounds and no other live slice overlaps it.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slice(&self, a: usize, b: usize) -> &mut [T] {
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(a), b - a) }
+    }
+}
+
 fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
     prm: &ContactParams,
     dt: f64,
 ) -> ContactEnergy {
-    let inv_w = 1.0 / st.width;
     let mut total = ContactEnergy::default();
-    {
-        let st_ref: &GrainStore = st;
-        let NeighborList {
-            pairs,
-            out,
-            hist,
-            chunk_energy,
-            ..
-        } = nl;
-        if !FRICTION && hist.len() != pairs.len() {
-            // the frictionless law keeps no history; give the kernel a slot per pair anyway
-            hist.resize(pairs.len(), DVec2::ZERO);
-        }
-        let nchunks = pairs.len().div_ceil(PAIR_CHUNK);
-        chunk_energy.clear();
-        chunk_energy.resize(nchunks, ContactEnergy::default());
-        let chunk = |((p, o), (h, e)): (
-            (&[Pair], &mut [PairForce]),
-            (&mut [DVec2], &mut ContactEnergy),
-        )| {
-            let mut acc = ContactEnergy::default();
-            for k in 0..p.len() {
-                pair_kernel::<FRICTION, ENERGY>(
-                    &p[k], &mut o[k], &mut h[k], st_ref, prm, dt, inv_w, &mut acc,
-                );
-            }
-            *e = acc;
-        };
-        if rayon::current_num_threads() > 1 && pairs.len() > PAIR_CHUNK {
-            pairs
-                .par_chunks(PAIR_CHUNK)
-                .zip(out.par_chunks_mut(PAIR_CHUNK))
-                .zip(
-                    hist.par_chunks_mut(PAIR_CHUNK)
-                        .zip(chunk_energy.par_iter_mut()),
-                )
-                .for_each(chunk);
-        } else {
-            pairs
-                .chunks(PAIR_CHUNK)
-                .zip(out.chunks_mut(PAIR_CHUNK))
-                .zip(hist.chunks_mut(PAIR_CHUNK).zip(chunk_energy.iter_mut()))
-                .for_each(chunk);
-        }
-        if ENERGY {
-            // fixed-order reduction: independent of the thread count
-            for e in chunk_energy.iter() {
-                total.add(e);
-            }
-        }
-    }
-    gather_forces(st, nl);
-    total
-}
-
-/// Sum the per-pair forces onto grains: a grain's own row first, then the
-/// pairs where it is second, each in increasing pair order.
-pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
+    let n = st.len();
     let NeighborList {
+        pairs,
         out,
+        hist,
         row_start,
         rev_start,
         rev_pair,
+        chunk_energy,
         ..
     } = nl;
-    let one = |i: usize, f: &mut DVec2, t: &mut f64| {
-        let mut fi = DVec2::ZERO;
-        let mut ti = 0.0;
-        for o in &out[row_start[i] as usize..row_start[i + 1] as usize] {
-            fi += o.f;
-            ti += o.ti;
+    assert_eq!(row_start.len(), n + 1, "neighbour list out of date");
+    assert_eq!(out.len(), pairs.len());
+    if FRICTION && hist.len() != pairs.len() {
+        hist.resize(pairs.len(), DVec2::ZERO);
+    }
+    let GrainStore {
+        pos,
+        radius,
+        vel_pred,
+        omega_pred,
+        vel,
+        omega,
+        force,
+        torque,
+        width,
+        ..
+    } = st;
+    let view = View {
+        pos,
+        radius,
+        vel_pred,
+        omega_pred,
+        vel,
+        omega,
+        width: *width,
+        half_width: 0.5 * *width,
+    };
+    let nchunks = n.div_ceil(ROW_CHUNK);
+    chunk_energy.clear();
+    chunk_energy.resize(nchunks, ContactEnergy::default());
+    let out_p = SharedMut(out.as_mut_ptr());
+    let hist_p = SharedMut(if FRICTION {
+        hist.as_mut_ptr()
+    } else {
+        std::ptr::null_mut()
+    });
+    let pairs: &[Pair] = pairs;
+    let row_start: &[u32] = row_start;
+    let chunk = |(c, ((fc, tc), e)): (usize, ((&mut [DVec2], &mut [f64]), &mut ContactEnergy))| {
+        let g0 = c * ROW_CHUNK;
+        let (k0, k1) = (row_start[g0] as usize, row_start[g0 + fc.len()] as usize);
+        // SAFETY: chunks cover disjoint row ranges, hence disjoint pair ranges
+        let o = unsafe { out_p.slice(k0, k1) };
+        let mut dummy = DVec2::ZERO;
+        let h: &mut [DVec2] = if FRICTION {
+            unsafe { hist_p.slice(k0, k1) }
+        } else {
+            &mut []
+        };
+        let mut acc = ContactEnergy::default();
+        for (r, (f_out, t_out)) in fc.iter_mut().zip(tc.iter_mut()).enumerate() {
+            let i = g0 + r;
+            let (a, b) = (row_start[i] as usize - k0, row_start[i + 1] as usize - k0);
+            let pi = view.pos[i];
+            let ri = view.radius[i];
+            let mut fi = DVec2::ZERO;
+            let mut ti = 0.0;
+            for k in a..b {
+                let hk = if FRICTION { &mut h[k] } else { &mut dummy };
+                let (f, cc) = pair_kernel::<FRICTION, ENERGY>(
+                    i,
+                    pi,
+                    ri,
+                    &pairs[k0 + k],
+                    &mut o[k],
+                    hk,
+                    &view,
+                    prm,
+                    dt,
+                    &mut acc,
+                );
+                fi += f;
+                ti += ri * cc;
+            }
+            *f_out = fi;
+            *t_out = ti;
         }
-        for &k in &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize] {
+        *e = acc;
+    };
+    if rayon::current_num_threads() > 1 && n > ROW_CHUNK {
+        force
+            .par_chunks_mut(ROW_CHUNK)
+            .zip(torque.par_chunks_mut(ROW_CHUNK))
+            .zip(chunk_energy.par_iter_mut())
+            .enumerate()
+            .for_each(chunk);
+    } else {
+        force
+            .chunks_mut(ROW_CHUNK)
+            .zip(torque.chunks_mut(ROW_CHUNK))
+            .zip(chunk_energy.iter_mut())
+            .enumerate()
+            .for_each(chunk);
+    }
+    if ENERGY {
+        // fixed-order reduction: independent of the thread count
+        for e in chunk_energy.iter() {
+            total.add(e);
+        }
+    }
+    gather_second(force, torque, radius, out, rev_start, rev_pair);
+    total
+}
+
+/// Second gather pass: add to each grain the pairs where it is second, in
+/// increasing pair order, onto the row sums already in `force`/`torque`.
+fn gather_second(
+    force: &mut [DVec2],
+    torque: &mut [f64],
+    radius: &[f64],
+    out: &[PairForce],
+    rev_start: &[u32],
+    rev_pair: &[u32],
+) {
+    let one = |i: usize, f: &mut DVec2, t: &mut f64| {
+        let (a, b) = (rev_start[i] as usize, rev_start[i + 1] as usize);
+        if a == b {
+            return;
+        }
+        let r = radius[i];
+        let mut fi = *f;
+        let mut ti = *t;
+        for &k in &rev_pair[a..b] {
             let o = &out[k as usize];
             fi -= o.f;
-            ti += o.tj;
+            ti += r * o.t;
         }
         *f = fi;
         *t = ti;
     };
-    let GrainStore { force, torque, .. } = st;
     if rayon::current_num_threads() > 1 && force.len() > GRAIN_CHUNK {
         force
             .par_chunks_mut(GRAIN_CHUNK)
@@ -290,6 +412,36 @@ pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
     }
 }
 
+/// Sum the per-pair forces onto grains: a grain's own row first, then the
+/// pairs where it is second, each in increasing pair order (the order the
+/// contact kernel sums them in).
+pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
+    let NeighborList {
+        out,
+        row_start,
+        rev_start,
+        rev_pair,
+        ..
+    } = nl;
+    let GrainStore {
+        force,
+        torque,
+        radius,
+        ..
+    } = st;
+    for (i, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+        let ri = radius[i];
+        let mut fi = DVec2::ZERO;
+        let mut ti = 0.0;
+        for o in &out[row_start[i] as usize..row_start[i + 1] as usize] {
+            fi += o.f;
+            ti += ri * o.t;
+        }
+        *f = fi;
+        *t = ti;
+    }
+    gather_second(force, torque, radius, out, rev_start, rev_pair);
+}
 /// System of the `Contacts` set for the law selected by `FRICTION`.
 pub fn contact_system<const FRICTION: bool>(
     mut store: ResMut<GrainStore>,
