@@ -48,6 +48,11 @@ enum Cmd {
         /// Scenario file (RON); the built-in default when omitted.
         scenario: Option<PathBuf>,
     },
+    /// Predictions of the non-local rheology (relaxation lengths, micro-rheometer, calibration of ν).
+    Theory {
+        #[command(subcommand)]
+        what: crate::theory::command::TheoryCmd,
+    },
     /// Studies of the numerics: `study accuracy SCENARIO` (accuracy against cost).
     Study {
         /// Which study.
@@ -214,6 +219,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             Ok(())
         }
         Cmd::Study { what } => crate::study::command(what, registry),
+        Cmd::Theory { what } => crate::theory::command::run(what),
         Cmd::Bench {
             scenario,
             steps,

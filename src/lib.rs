@@ -26,6 +26,7 @@ pub mod scenario;
 pub mod schedule;
 pub mod sim;
 pub mod store;
+pub mod theory;
 pub mod study;
 pub mod walls;
 pub mod watchdog;
