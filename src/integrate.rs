@@ -13,10 +13,27 @@ use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 
+/// Squared minimum-image distance of `p` from `r` along x (period `w`,
+/// both x in [0, w)).
+#[inline(always)]
+fn disp2(p: DVec2, r: DVec2, w: f64) -> f64 {
+    let mut d = p - r;
+    if d.x > 0.5 * w {
+        d.x -= w;
+    } else if d.x < -0.5 * w {
+        d.x += w;
+    }
+    d.length_squared()
+}
+
 /// Open a step: half kick, drift, predicted velocities; walls move rigidly.
+/// Also records the largest displacement since the last neighbour-list
+/// build (`max_disp2`), so the broad phase need not scan the positions.
 pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
     let h = 0.5 * dt;
     let w = st.width;
+    let track = st.x_ref.len() == st.len();
+    let mut m2 = 0.0f64;
     for k in 0..st.len() {
         if st.body[k] == FREE {
             let a = st.force[k] * st.inv_mass[k];
@@ -26,6 +43,9 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
                 p.x = p.x.rem_euclid(w);
             }
             st.pos[k] = p;
+            if track {
+                m2 = m2.max(disp2(p, st.x_ref[k], w));
+            }
             st.vel[k] = v;
             st.vel_pred[k] = v + a * h;
             let al = st.torque[k] * st.inv_inertia[k];
@@ -43,8 +63,12 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
                     st.vel_pred[k] = vel;
                 }
             }
+            if track {
+                m2 = m2.max(disp2(st.pos[k], st.x_ref[k], w));
+            }
         }
     }
+    st.max_disp2 = track.then_some(m2);
 }
 
 /// Close a step: second half kick of the free grains.

@@ -72,6 +72,12 @@ pub struct GrainStore {
     pub wall_slots: [Vec<u32>; 2],
     /// Number of free grains.
     pub n_free: usize,
+    /// Positions at the last neighbour-list build (set by the list).
+    pub x_ref: Vec<DVec2>,
+    /// Largest squared displacement from `x_ref` over all grains, measured
+    /// by the drift as it moves them; `None` once the broad phase has read
+    /// it (the broad phase then scans the positions itself).
+    pub max_disp2: Option<f64>,
 }
 
 impl GrainStore {
@@ -166,6 +172,10 @@ impl GrainStore {
         apply(&mut self.body, perm);
         apply(&mut self.wall_rel, perm);
         apply(&mut self.id, perm);
+        // positions of the last list build are stale in the new order (the
+        // list sets them again after its re-sort)
+        self.x_ref.clear();
+        self.max_disp2 = None;
         for (slot, &id) in self.id.iter().enumerate() {
             self.slot_of[id as usize] = slot as u32;
         }

@@ -56,8 +56,6 @@ pub struct NeighborList {
     pub rev_start: Vec<u32>,
     /// Pair indices grouped by second slot, in increasing order.
     pub rev_pair: Vec<u32>,
-    /// Positions at the last build.
-    pub x_ref: Vec<DVec2>,
     /// The cell grid of the last build.
     pub grid: CellGrid,
     /// Number of builds so far.
@@ -80,17 +78,30 @@ impl NeighborList {
         }
     }
 
-    /// Whether some grain moved more than half the skin since the last build.
+    /// Whether some grain moved more than half the skin since the last build
+    /// (a full scan of the positions against those of the last build).
     pub fn needs_rebuild(&self, store: &GrainStore) -> bool {
-        if self.dirty || self.x_ref.len() != store.len() {
+        if self.dirty || store.x_ref.len() != store.len() {
             return true;
         }
         let lim = 0.25 * self.skin * self.skin;
         store
             .pos
             .iter()
-            .zip(&self.x_ref)
+            .zip(&store.x_ref)
             .any(|(&p, &r)| store.min_image(p - r).length_squared() > lim)
+    }
+
+    /// As [`Self::needs_rebuild`], but from the largest displacement the
+    /// drift recorded while moving the grains when there is one (consumed,
+    /// so a step without a drift falls back to the scan).
+    pub fn needs_rebuild_after_drift(&self, store: &mut GrainStore) -> bool {
+        match store.max_disp2.take() {
+            Some(m2) if !self.dirty && store.x_ref.len() == store.len() => {
+                m2 > 0.25 * self.skin * self.skin
+            }
+            _ => self.needs_rebuild(store),
+        }
     }
 
     /// Re-sort the store by cell and rebuild the list, carrying history over.
@@ -200,8 +211,9 @@ impl NeighborList {
             *f += 1;
         }
 
-        self.x_ref.clear();
-        self.x_ref.extend_from_slice(&store.pos);
+        store.x_ref.clear();
+        store.x_ref.extend_from_slice(&store.pos);
+        store.max_disp2 = None;
         self.builds += 1;
         self.dirty = false;
     }
@@ -224,7 +236,7 @@ impl NeighborList {
 
 /// System of the `Broad` set: rebuild the list when needed.
 pub fn broad_phase_system(mut store: ResMut<GrainStore>, mut list: ResMut<NeighborList>) {
-    if list.needs_rebuild(&store) {
+    if list.needs_rebuild_after_drift(&mut store) {
         list.rebuild(&mut store);
     }
 }
