@@ -35,6 +35,14 @@ pub struct PairForce {
     pub state: u8,
 }
 
+/// The contacts of a list being replaced, by first (old) slot.
+struct Carry {
+    row: Vec<u32>,
+    j: Vec<u32>,
+    out: Vec<PairForce>,
+    hist: Vec<DVec2>,
+}
+
 /// The neighbour list and everything aligned with it.
 #[derive(Resource, Debug, Default)]
 pub struct NeighborList {
@@ -113,14 +121,20 @@ impl NeighborList {
         let perm = self.grid.sort(&store.pos);
         store.permute(&perm);
 
-        // old list, in old slots, for the history transfer
-        let old_pairs = std::mem::take(&mut self.pairs);
-        let old_hist = std::mem::take(&mut self.hist);
-        let old_row = std::mem::take(&mut self.row_start);
+        // the old list's contacts (open pairs carry nothing: their output
+        // and spring are zero), in old slots, for the transfer; the list's
+        // own arrays are then rebuilt in place, so the old and the new list
+        // are never held at once
+        let carry = self.take_contacts(n);
+        let old_np = self.pairs.len();
+        self.pairs.clear();
+        // room for the new list without doubling growth (capacity that is
+        // never written costs address space, not memory)
+        self.pairs.reserve_exact((old_np + old_np / 8).max(4 * n));
 
         let g = &self.grid;
         self.row_start.clear();
-        self.row_start.reserve(n + 1);
+        self.row_start.reserve_exact(n + 1);
         self.row_start.push(0);
         for i in 0..n {
             let pi = store.pos[i];
@@ -160,15 +174,15 @@ impl NeighborList {
         }
 
         let np = self.pairs.len();
-        let old_out = std::mem::take(&mut self.out);
+        self.out.clear();
         self.out.resize(np, PairForce::default());
         self.hist.clear();
         if self.keep_history {
             self.hist.resize(np, DVec2::ZERO);
         }
-        // carry each surviving pair's history and last kernel output over
+        // carry each surviving contact's history and last kernel output over
         // (the energy budget needs the previous overlap and force)
-        if !old_pairs.is_empty() {
+        if let Some(c) = &carry {
             for (k, p) in self.pairs.iter().enumerate() {
                 let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
                 let (lo, hi, sign) = if oa < ob {
@@ -176,22 +190,23 @@ impl NeighborList {
                 } else {
                     (ob, oa, -1.0)
                 };
-                let (s, e) = (old_row[lo] as usize, old_row[lo + 1] as usize);
+                let (s, e) = (c.row[lo] as usize, c.row[lo + 1] as usize);
                 for q in s..e {
-                    if old_pairs[q].j as usize == hi {
-                        let mut o = old_out[q];
+                    if c.j[q] as usize == hi {
+                        let mut o = c.out[q];
                         // the force flips with the orientation (the torque
                         // coefficient does not)
                         o.f *= sign;
                         self.out[k] = o;
-                        if self.keep_history {
-                            self.hist[k] = sign * old_hist[q];
+                        if self.keep_history && !c.hist.is_empty() {
+                            self.hist[k] = sign * c.hist[q];
                         }
                         break;
                     }
                 }
             }
         }
+        drop(carry);
 
         // transposed index: pairs grouped by j, increasing pair index
         self.rev_start.clear();
@@ -216,6 +231,41 @@ impl NeighborList {
         store.max_disp2 = None;
         self.builds += 1;
         self.dirty = false;
+    }
+
+    /// The pairs of the current list in contact (`state != 0`), grouped by
+    /// first slot, with their output and spring; `None` when there is no
+    /// list for `n` slots to carry over.
+    fn take_contacts(&self, n: usize) -> Option<Carry> {
+        if self.pairs.is_empty()
+            || self.row_start.len() != n + 1
+            || self.out.len() != self.pairs.len()
+        {
+            return None;
+        }
+        let with_hist = self.keep_history && self.hist.len() == self.pairs.len();
+        let nc = self.out.iter().filter(|o| o.state != 0).count();
+        let mut c = Carry {
+            row: Vec::with_capacity(n + 1),
+            j: Vec::with_capacity(nc),
+            out: Vec::with_capacity(nc),
+            hist: Vec::with_capacity(if with_hist { nc } else { 0 }),
+        };
+        c.row.push(0);
+        for i in 0..n {
+            for q in self.row_start[i] as usize..self.row_start[i + 1] as usize {
+                let o = &self.out[q];
+                if o.state != 0 {
+                    c.j.push(self.pairs[q].j);
+                    c.out.push(*o);
+                    if with_hist {
+                        c.hist.push(self.hist[q]);
+                    }
+                }
+            }
+            c.row.push(c.j.len() as u32);
+        }
+        Some(c)
     }
 
     /// Number of pairs in contact (overlap > 0), split into free–free and free–wall.
