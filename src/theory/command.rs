@@ -32,6 +32,45 @@ pub enum TheoryCmd {
         /// The CSV file (lines starting with # are comments; a header line is allowed).
         file: PathBuf,
     },
+    /// Fit the local law μ(I) = μ_c + (μ_2 − μ_c)/(1 + I_0/I) to simple-shear
+    /// measurements: a CSV with columns I, mu[, mu_err].
+    FitLocal {
+        /// The CSV file.
+        file: PathBuf,
+    },
+}
+
+/// Read (x, y[, err]) rows from a CSV, skipping comments and a header.
+fn read_points(file: &PathBuf, what: &str) -> Result<Vec<(f64, f64, Option<f64>)>, GrainsError> {
+    let text = std::fs::read_to_string(file).map_err(|e| GrainsError::Io {
+        message: format!("cannot read: {e}"),
+        path: file.display().to_string(),
+    })?;
+    let mut pts = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let cols: Vec<&str> = line.split(',').map(|c| c.trim()).collect();
+        let parse = |k: usize| cols.get(k).and_then(|c| c.parse::<f64>().ok());
+        match (parse(0), parse(1)) {
+            (Some(x), Some(y)) => pts.push((x, y, parse(2))),
+            _ if pts.is_empty() => continue, // a header
+            _ => {
+                return Err(GrainsError::Invalid {
+                    origin: file.display().to_string(),
+                    field: what.into(),
+                    position: crate::error::Position {
+                        line: Some(n + 1),
+                        col: Some(1),
+                    },
+                    message: format!("expected two numbers, got `{line}`"),
+                });
+            }
+        }
+    }
+    Ok(pts)
 }
 
 /// Run a theory subcommand.
@@ -71,34 +110,7 @@ pub fn run(cmd: TheoryCmd) -> Result<(), GrainsError> {
             Ok(())
         }
         TheoryCmd::Calibrate { file } => {
-            let text = std::fs::read_to_string(&file).map_err(|e| GrainsError::Io {
-                message: format!("cannot read: {e}"),
-                path: file.display().to_string(),
-            })?;
-            let mut pts = Vec::new();
-            for (n, line) in text.lines().enumerate() {
-                let line = line.trim();
-                if line.is_empty() || line.starts_with('#') {
-                    continue;
-                }
-                let cols: Vec<&str> = line.split(',').map(|c| c.trim()).collect();
-                let parse = |k: usize| cols.get(k).and_then(|c| c.parse::<f64>().ok());
-                match (parse(0), parse(1)) {
-                    (Some(y), Some(l)) => pts.push((y, l, parse(2))),
-                    _ if n == 0 || pts.is_empty() => continue, // a header
-                    _ => {
-                        return Err(GrainsError::Invalid {
-                            origin: file.display().to_string(),
-                            field: "Y, ell".into(),
-                            position: crate::error::Position {
-                                line: Some(n + 1),
-                                col: Some(1),
-                            },
-                            message: format!("expected two numbers, got `{line}`"),
-                        });
-                    }
-                }
-            }
+            let pts = read_points(&file, "Y, ell")?;
             let (nu, err) = calibrate_nu(&pts).ok_or_else(|| GrainsError::Invalid {
                 origin: file.display().to_string(),
                 field: "Y".into(),
@@ -106,6 +118,24 @@ pub fn run(cmd: TheoryCmd) -> Result<(), GrainsError> {
                 message: "no point below yield (|Y| < 1) with a positive ell".into(),
             })?;
             println!("nu={nu:.6} nu_err={err:.6} points={}", pts.len());
+            Ok(())
+        }
+        TheoryCmd::FitLocal { file } => {
+            let pts = read_points(&file, "I, mu")?;
+            let (law, chi2) =
+                super::fit_local_rheology(&pts).ok_or_else(|| GrainsError::Invalid {
+                    origin: file.display().to_string(),
+                    field: "I".into(),
+                    position: Default::default(),
+                    message: "needs at least 3 points with I > 0".into(),
+                })?;
+            println!(
+                "mu_c={:.6} mu_2={:.6} I_0={:.6e} chi2_per_dof={chi2:.4} points={}",
+                law.mu_c,
+                law.mu_2,
+                law.i0,
+                pts.len()
+            );
             Ok(())
         }
     }

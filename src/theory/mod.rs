@@ -44,6 +44,58 @@ impl LocalRheology {
     }
 }
 
+/// Calibrate the local law from simple-shear measurements (I_k, μ_k[, σ_k]):
+/// for each I_0 on a fine logarithmic grid the law is linear in (μ_c, μ_2 −
+/// μ_c), solved by weighted least squares; the I_0 of least χ² wins. Returns
+/// the law and its χ² per degree of freedom (None with fewer than 3 points).
+pub fn fit_local_rheology(points: &[(f64, f64, Option<f64>)]) -> Option<(LocalRheology, f64)> {
+    let pts: Vec<_> = points
+        .iter()
+        .filter(|p| p.0 > 0.0 && p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    let mut best: Option<(LocalRheology, f64)> = None;
+    for k in 0..=400 {
+        let i0 = 10f64.powf(-4.0 + 6.0 * k as f64 / 400.0);
+        // μ = a + b s, s = I/(I + I0)
+        let (mut sw, mut ss, mut sss, mut sm, mut ssm) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &&(i, mu, e) in &pts {
+            let w = e.map(|e| 1.0 / (e * e)).unwrap_or(1.0);
+            let sv = i / (i + i0);
+            sw += w;
+            ss += w * sv;
+            sss += w * sv * sv;
+            sm += w * mu;
+            ssm += w * sv * mu;
+        }
+        let det = sw * sss - ss * ss;
+        if det.abs() < 1e-300 {
+            continue;
+        }
+        let b = (sw * ssm - ss * sm) / det;
+        let a = (sm - b * ss) / sw;
+        let law = LocalRheology {
+            mu_c: a,
+            mu_2: a + b,
+            i0,
+        };
+        let chi2: f64 = pts
+            .iter()
+            .map(|&&(i, mu, e)| {
+                let w = e.map(|e| 1.0 / (e * e)).unwrap_or(1.0);
+                w * (mu - law.mu(i)).powi(2)
+            })
+            .sum::<f64>()
+            / (pts.len() as f64 - 3.0).max(1.0);
+        if best.is_none_or(|(_, c)| chi2 < c) {
+            best = Some((law, chi2));
+        }
+    }
+    best
+}
+
 /// The non-local correction χ(κ) ≈ ν κ, linear near the yield condition.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NonLocal {
@@ -130,6 +182,32 @@ mod tests {
             assert!((r.inertial_number(mu).unwrap() - i).abs() < 1e-12 * (1.0 + i));
         }
         assert_eq!(r.inertial_number(0.2), None);
+    }
+
+    #[test]
+    fn local_law_is_recovered_from_noisy_simple_shear() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let truth = LocalRheology {
+            mu_c: 0.26,
+            mu_2: 0.65,
+            i0: 0.28,
+        };
+        let pts: Vec<_> = [0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8]
+            .iter()
+            .map(|&i| {
+                (
+                    i,
+                    truth.mu(i) + 0.004 * (2.0 * rng.random::<f64>() - 1.0),
+                    Some(0.004),
+                )
+            })
+            .collect();
+        let (law, chi2) = fit_local_rheology(&pts).unwrap();
+        assert!((law.mu_c - 0.26).abs() < 0.01, "{law:?}");
+        assert!((law.mu(0.1) - truth.mu(0.1)).abs() < 0.01, "{law:?}");
+        assert!(chi2 < 3.0, "χ² = {chi2}");
+        assert!(fit_local_rheology(&pts[..2]).is_none());
     }
 
     #[test]
