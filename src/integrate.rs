@@ -8,7 +8,7 @@
 //! restitution does not lag by half a step.
 
 use crate::clock::Clock;
-use crate::store::{BOTTOM, FREE, GrainStore};
+use crate::store::{BOTTOM, FREE, GrainStore, TOP};
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -53,18 +53,31 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
             st.angle[k] += om * dt;
             st.omega[k] = om;
             st.omega_pred[k] = om + al * h;
-        } else {
-            for &(side, origin, vel) in walls {
-                if side == st.body[k] {
-                    let mut p = origin + st.wall_rel[k];
-                    p.x = p.x.rem_euclid(w);
-                    st.pos[k] = p;
-                    st.vel[k] = vel;
-                    st.vel_pred[k] = vel;
-                }
+        }
+    }
+    // glued grains move rigidly with their wall
+    let GrainStore {
+        pos,
+        vel,
+        vel_pred,
+        x_ref,
+        wall_slots,
+        wall_rel,
+        ..
+    } = st;
+    for (s, side) in [BOTTOM, TOP].into_iter().enumerate() {
+        let wall = walls.iter().find(|x| x.0 == side);
+        for (&k, &rel) in wall_slots[s].iter().zip(&wall_rel[s]) {
+            let k = k as usize;
+            if let Some(&(_, origin, v)) = wall {
+                let mut p = origin + rel;
+                p.x = p.x.rem_euclid(w);
+                pos[k] = p;
+                vel[k] = v;
+                vel_pred[k] = v;
             }
             if track {
-                m2 = m2.max(disp2(st.pos[k], st.x_ref[k], w));
+                m2 = m2.max(disp2(pos[k], x_ref[k], w));
             }
         }
     }

@@ -62,8 +62,9 @@ pub struct GrainStore {
     pub inv_inertia: Vec<f64>,
     /// `FREE`, `BOTTOM` or `TOP`.
     pub body: Vec<u8>,
-    /// Position of a glued grain relative to its wall's origin.
-    pub wall_rel: Vec<DVec2>,
+    /// Position of each glued grain relative to its wall's origin, aligned
+    /// with `wall_slots` (bottom, top).
+    pub wall_rel: [Vec<DVec2>; 2],
     /// Stable id of the grain in each slot.
     pub id: Vec<u32>,
     /// Slot of each stable id.
@@ -106,11 +107,11 @@ impl GrainStore {
                 0.0
             });
             s.body.push(g.body);
-            s.wall_rel.push(match g.body {
-                BOTTOM => g.pos - DVec2::new(0.0, wall_z[0]),
-                TOP => g.pos - DVec2::new(0.0, wall_z[1]),
-                _ => DVec2::ZERO,
-            });
+            match g.body {
+                BOTTOM => s.wall_rel[0].push(g.pos - DVec2::new(0.0, wall_z[0])),
+                TOP => s.wall_rel[1].push(g.pos - DVec2::new(0.0, wall_z[1])),
+                _ => {}
+            }
             s.id.push(k as u32);
             s.slot_of.push(k as u32);
             if free {
@@ -170,7 +171,6 @@ impl GrainStore {
         apply(&mut self.inv_mass, perm);
         apply(&mut self.inv_inertia, perm);
         apply(&mut self.body, perm);
-        apply(&mut self.wall_rel, perm);
         apply(&mut self.id, perm);
         // positions of the last list build are stale in the new order (the
         // list sets them again after its re-sort)
@@ -179,7 +179,22 @@ impl GrainStore {
         for (slot, &id) in self.id.iter().enumerate() {
             self.slot_of[id as usize] = slot as u32;
         }
-        self.rebuild_wall_slots();
+        // the wall grains in their new slot order, with their offsets (the
+        // old lists are sorted by slot, so an old slot is found by bisection)
+        let old_slots = std::mem::take(&mut self.wall_slots);
+        let old_rel = std::mem::take(&mut self.wall_rel);
+        for (new, &old) in perm.iter().enumerate() {
+            let side = match self.body[new] {
+                BOTTOM => 0,
+                TOP => 1,
+                _ => continue,
+            };
+            let q = old_slots[side]
+                .binary_search(&old)
+                .expect("wall grain listed");
+            self.wall_slots[side].push(new as u32);
+            self.wall_rel[side].push(old_rel[side][q]);
+        }
     }
 
     /// Translational plus rotational kinetic energy of the free grains.
