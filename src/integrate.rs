@@ -12,6 +12,7 @@ use crate::store::{BOTTOM, FREE, GrainStore, TOP};
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// Squared minimum-image distance of `p` from `r` along x (period `w`,
 /// both x in [0, w)).
@@ -26,35 +27,133 @@ fn disp2(p: DVec2, r: DVec2, w: f64) -> f64 {
     d.length_squared()
 }
 
+/// Grains per chunk of the parallel integration loops.
+const INTEGRATE_CHUNK: usize = 4096;
+
+/// Half kick, drift and prediction of the free grains among the slots
+/// `k0..k0 + pos.len()` (the mutable slices are those slots, the shared ones
+/// all slots; `x_ref` empty when not tracked). Returns the largest squared
+/// displacement from `x_ref`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn drift_free(
+    k0: usize,
+    pos: &mut [DVec2],
+    vel: &mut [DVec2],
+    vel_pred: &mut [DVec2],
+    angle: &mut [f64],
+    omega: &mut [f64],
+    omega_pred: &mut [f64],
+    force: &[DVec2],
+    torque: &[f64],
+    inv_mass: &[f64],
+    inv_inertia: &[f64],
+    body: &[u8],
+    x_ref: &[DVec2],
+    w: f64,
+    dt: f64,
+) -> f64 {
+    let h = 0.5 * dt;
+    let track = !x_ref.is_empty();
+    let mut m2 = 0.0f64;
+    for r in 0..pos.len() {
+        let k = k0 + r;
+        if body[k] == FREE {
+            let a = force[k] * inv_mass[k];
+            let v = vel[r] + a * h;
+            let mut p = pos[r] + v * dt;
+            if p.x < 0.0 || p.x >= w {
+                p.x = p.x.rem_euclid(w);
+            }
+            pos[r] = p;
+            if track {
+                m2 = m2.max(disp2(p, x_ref[k], w));
+            }
+            vel[r] = v;
+            vel_pred[r] = v + a * h;
+            let al = torque[k] * inv_inertia[k];
+            let om = omega[r] + al * h;
+            angle[r] += om * dt;
+            omega[r] = om;
+            omega_pred[r] = om + al * h;
+        }
+    }
+    m2
+}
+
 /// Open a step: half kick, drift, predicted velocities; walls move rigidly.
 /// Also records the largest displacement since the last neighbour-list
 /// build (`max_disp2`), so the broad phase need not scan the positions.
 pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
-    let h = 0.5 * dt;
     let w = st.width;
     let track = st.x_ref.len() == st.len();
-    let mut m2 = 0.0f64;
-    for k in 0..st.len() {
-        if st.body[k] == FREE {
-            let a = st.force[k] * st.inv_mass[k];
-            let v = st.vel[k] + a * h;
-            let mut p = st.pos[k] + v * dt;
-            if p.x < 0.0 || p.x >= w {
-                p.x = p.x.rem_euclid(w);
-            }
-            st.pos[k] = p;
-            if track {
-                m2 = m2.max(disp2(p, st.x_ref[k], w));
-            }
-            st.vel[k] = v;
-            st.vel_pred[k] = v + a * h;
-            let al = st.torque[k] * st.inv_inertia[k];
-            let om = st.omega[k] + al * h;
-            st.angle[k] += om * dt;
-            st.omega[k] = om;
-            st.omega_pred[k] = om + al * h;
+    let n = st.len();
+    let mut m2 = {
+        let GrainStore {
+            pos,
+            vel,
+            vel_pred,
+            force,
+            angle,
+            omega,
+            omega_pred,
+            torque,
+            inv_mass,
+            inv_inertia,
+            body,
+            x_ref,
+            ..
+        } = &mut *st;
+        let (force, torque, inv_mass, inv_inertia, body): (
+            &[DVec2],
+            &[f64],
+            &[f64],
+            &[f64],
+            &[u8],
+        ) = (force, torque, inv_mass, inv_inertia, body);
+        let x_ref: &[DVec2] = x_ref;
+        // one chunk of grains from slot `k0`; returns its largest displacement
+        let run = |k0: usize,
+                   pos: &mut [DVec2],
+                   vel: &mut [DVec2],
+                   vel_pred: &mut [DVec2],
+                   angle: &mut [f64],
+                   omega: &mut [f64],
+                   omega_pred: &mut [f64]| {
+            drift_free(
+                k0,
+                pos,
+                vel,
+                vel_pred,
+                angle,
+                omega,
+                omega_pred,
+                force,
+                torque,
+                inv_mass,
+                inv_inertia,
+                body,
+                if track { x_ref } else { &[] },
+                w,
+                dt,
+            )
+        };
+        let nt = rayon::current_num_threads();
+        if nt > 1 && n >= 2 * INTEGRATE_CHUNK {
+            let ch = n.div_ceil(nt).max(INTEGRATE_CHUNK);
+            pos.par_chunks_mut(ch)
+                .zip(vel.par_chunks_mut(ch))
+                .zip(vel_pred.par_chunks_mut(ch))
+                .zip(angle.par_chunks_mut(ch))
+                .zip(omega.par_chunks_mut(ch))
+                .zip(omega_pred.par_chunks_mut(ch))
+                .enumerate()
+                .map(|(c, (((((p, v), vp), a), o), op))| run(c * ch, p, v, vp, a, o, op))
+                .reduce(|| 0.0, f64::max)
+        } else {
+            run(0, pos, vel, vel_pred, angle, omega, omega_pred)
         }
-    }
+    };
     // glued grains move rigidly with their wall
     let GrainStore {
         pos,
@@ -87,11 +186,34 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
 /// Close a step: second half kick of the free grains.
 pub fn kick(st: &mut GrainStore, dt: f64) {
     let h = 0.5 * dt;
-    for k in 0..st.len() {
-        if st.body[k] == FREE {
-            st.vel[k] += st.force[k] * st.inv_mass[k] * h;
-            st.omega[k] += st.torque[k] * st.inv_inertia[k] * h;
+    let GrainStore {
+        vel,
+        omega,
+        force,
+        torque,
+        inv_mass,
+        inv_inertia,
+        body,
+        ..
+    } = st;
+    let run = |k0: usize, vel: &mut [DVec2], omega: &mut [f64]| {
+        for r in 0..vel.len() {
+            let k = k0 + r;
+            if body[k] == FREE {
+                vel[r] += force[k] * inv_mass[k] * h;
+                omega[r] += torque[k] * inv_inertia[k] * h;
+            }
         }
+    };
+    let nt = rayon::current_num_threads();
+    if nt > 1 && vel.len() >= 2 * INTEGRATE_CHUNK {
+        let ch = vel.len().div_ceil(nt).max(INTEGRATE_CHUNK);
+        vel.par_chunks_mut(ch)
+            .zip(omega.par_chunks_mut(ch))
+            .enumerate()
+            .for_each(|(c, (v, o))| run(c * ch, v, o));
+    } else {
+        run(0, vel, omega);
     }
 }
 
