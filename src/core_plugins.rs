@@ -110,7 +110,10 @@ impl SimPlugin for ServoPlugin {
         let n_wall = b.world.resource::<crate::store::GrainStore>().wall_slots[1].len() as f64;
         let g = &b.scenario.grains;
         let m_mean = g.density * std::f64::consts::PI * g.diameter * g.diameter / 4.0;
-        let prefactor = b.world.resource::<crate::contact::ContactParams>().damp_prefactor;
+        let prefactor = b
+            .world
+            .resource::<crate::contact::ContactParams>()
+            .damp_prefactor;
         b.insert_resource(ServoTarget {
             contact_damping: n_wall * prefactor * m_mean.sqrt(),
             pressure: w.pressure,

@@ -26,8 +26,8 @@ pub mod scenario;
 pub mod schedule;
 pub mod sim;
 pub mod store;
-pub mod theory;
 pub mod study;
+pub mod theory;
 pub mod walls;
 pub mod watchdog;
 
