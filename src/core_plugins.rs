@@ -109,13 +109,11 @@ impl SimPlugin for ServoPlugin {
         let dt = b.world.resource::<crate::clock::Clock>().dt;
         let n_wall = b.world.resource::<crate::store::GrainStore>().wall_slots[1].len() as f64;
         let g = &b.scenario.grains;
-        let m_mean = g.density * std::f64::consts::PI * g.diameter * g.diameter / 4.0;
-        let prefactor = b
-            .world
-            .resource::<crate::contact::ContactParams>()
-            .damp_prefactor;
+        let m_mean = g.mean_mass();
+        let prm = *b.world.resource::<crate::contact::ContactParams>();
         b.insert_resource(ServoTarget {
-            contact_damping: n_wall * prefactor * m_mean.sqrt(),
+            dashpot_c: w.servo_damping * 2.0 * (prm.kn * m_mean).sqrt() / g.diameter,
+            contact_damping: n_wall * prm.damp_prefactor * m_mean.sqrt(),
             pressure: w.pressure,
             mode: crate::walls::ServoMode::Piston { mass },
             dt,

@@ -429,18 +429,12 @@ impl Simulation {
 
     /// Put the servo in its dashpot mode (see [`crate::walls`]).
     pub fn set_dashpot_servo(&mut self) {
-        let s = &self.loaded.scenario;
-        let g = &s.grains;
-        let m_mean = g.density * std::f64::consts::PI * g.diameter * g.diameter / 4.0;
-        let c =
-            s.walls.servo_damping * 2.0 * (s.contact.stiffness * s.walls.pressure * m_mean).sqrt()
-                / g.diameter;
         let mut q = self.world.query::<&mut WallBody>();
         for mut w in q.iter_mut(&mut self.world) {
             w.vz = 0.0;
         }
         if let Some(mut t) = self.world.get_resource_mut::<ServoTarget>() {
-            t.mode = crate::walls::ServoMode::Dashpot { c };
+            t.mode = crate::walls::ServoMode::Dashpot { c: t.dashpot_c };
         }
     }
 

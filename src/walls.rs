@@ -69,6 +69,9 @@ pub struct ServoTarget {
     pub mode: ServoMode,
     /// Time step (for the piston).
     pub dt: f64,
+    /// The shear-phase dashpot per unit length, c = β 2√(k_n m̄)/d, used
+    /// when the servo switches to [`ServoMode::Dashpot`].
+    pub dashpot_c: f64,
     /// Dashpot of the wall's contacts against its normal motion, taken as
     /// one contact per wall grain, N_w · 2ζ√(k_n m̄), for the implicit update.
     pub contact_damping: f64,

@@ -93,6 +93,13 @@ pub struct GrainsSpec {
     pub density: f64,
 }
 
+impl GrainsSpec {
+    /// Mass ρπd²/4 of a grain of the mean diameter.
+    pub fn mean_mass(&self) -> f64 {
+        self.density * std::f64::consts::PI * self.diameter * self.diameter / 4.0
+    }
+}
+
 impl Default for GrainsSpec {
     fn default() -> Self {
         Self {
