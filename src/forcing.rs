@@ -126,6 +126,7 @@ pub fn zone_system<K: ZoneProfile>(
     mut zones: Query<(&mut ZoneForce, &K)>,
     walls: Query<&WallBody>,
     clock: Res<crate::clock::Clock>,
+    list: Res<crate::broad_phase::NeighborList>,
 ) {
     let dt = clock.dt;
     let mut wz = [(false, 0.0); 2];
@@ -148,7 +149,16 @@ pub fn zone_system<K: ZoneProfile>(
         let amp = zone.amplitude;
         let mut total = DVec2::ZERO;
         let mut work = 0.0;
-        for k in 0..st.len() {
+        // only the cell rows the band can reach (grains have moved less
+        // than half the skin since the list sorted them by row); the same
+        // grains in the same order as a scan of every slot
+        let slots = list.grid.slots_in_band(
+            c - reach,
+            c + reach,
+            0.5 * list.skin * (1.0 + 1e-9),
+            st.len(),
+        );
+        for k in slots {
             if st.body[k] != FREE {
                 continue;
             }

@@ -79,6 +79,39 @@ impl CellGrid {
         perm
     }
 
+    /// The slots that can hold a grain with `zlo <= z <= zhi` while no grain
+    /// has moved more than `drift` since the sort: the cell rows that cover
+    /// the band widened by `drift` (cells are ordered row by row in z). The
+    /// whole store when the grid is not laid out for `n` slots.
+    pub fn slots_in_band(
+        &self,
+        zlo: f64,
+        zhi: f64,
+        drift: f64,
+        n: usize,
+    ) -> std::ops::Range<usize> {
+        let ncell = self.nx * self.nz;
+        if ncell == 0 || self.start.len() != ncell + 1 || self.start[ncell] as usize != n {
+            return 0..n;
+        }
+        let row = |z: f64| -> Option<usize> {
+            let r = (z - self.z0) / self.ch;
+            if r.is_nan() {
+                None
+            } else if r <= 0.0 {
+                Some(0)
+            } else {
+                Some((r as usize).min(self.nz - 1))
+            }
+        };
+        match (row(zlo - drift), row(zhi + drift)) {
+            (Some(a), Some(b)) if zlo <= zhi => {
+                self.start[a * self.nx] as usize..self.start[(b + 1) * self.nx] as usize
+            }
+            _ => 0..n,
+        }
+    }
+
     /// The distinct x indices of the cells next to `cx` (itself included).
     #[inline]
     pub fn x_neighbours(&self, cx: usize) -> ([usize; 3], usize) {
@@ -94,5 +127,60 @@ impl CellGrid {
             1
         };
         (out, n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CellGrid;
+    use glam::DVec2;
+
+    /// Every grain whose z lies in a band, after moving up to `drift` from
+    /// where the grid sorted it, is inside the band's slot range; the range
+    /// is a strict part of the store for a thin band.
+    #[test]
+    fn band_slots_hold_every_grain_in_the_band() {
+        let mut pos = Vec::new();
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..5000 {
+            pos.push(DVec2::new(40.0 * rnd(), -25.0 + 50.0 * rnd()));
+        }
+        let mut g = CellGrid::default();
+        g.layout(&pos, 40.0, 1.4);
+        let perm = g.sort(&pos);
+        let sorted: Vec<DVec2> = perm.iter().map(|&k| pos[k as usize]).collect();
+        let drift = 0.1;
+        let moved: Vec<DVec2> = sorted
+            .iter()
+            .map(|p| *p + DVec2::new(0.0, drift * (2.0 * rnd() - 1.0)))
+            .collect();
+        for (lo, hi) in [
+            (-30.0, -24.0),
+            (-3.0, 2.0),
+            (10.0, 10.0),
+            (20.0, 40.0),
+            (-1e9, 1e9),
+        ] {
+            let r = g.slots_in_band(lo, hi, drift, pos.len());
+            for (k, p) in moved.iter().enumerate() {
+                if p.y >= lo && p.y <= hi {
+                    assert!(r.contains(&k), "slot {k} at z = {} outside {r:?}", p.y);
+                }
+            }
+            if hi - lo < 10.0 {
+                assert!(r.len() < pos.len() / 3, "band {lo}..{hi}: {r:?}");
+            }
+        }
+        assert_eq!(g.slots_in_band(0.0, 1.0, drift, 17), 0..17);
+        assert_eq!(
+            g.slots_in_band(f64::NAN, 1.0, drift, pos.len()),
+            0..pos.len()
+        );
     }
 }
