@@ -484,8 +484,7 @@ fn bench_prepared(
         drop(base_sim);
         let baseline = current_memory_bytes().unwrap_or(0);
         let reset = reset_peak_memory();
-        let sim = tile_sim(&wide, &grains, wall_z, opts)?;
-        drop(grains);
+        let sim = tile_sim(&wide, grains, wall_z, opts)?;
         (
             sim,
             format!(
@@ -577,13 +576,13 @@ fn bench_prepared(
 
 fn tile_sim(
     wide: &LoadedScenario,
-    grains: &[GrainInit],
+    grains: Vec<GrainInit>,
     wall_z: [f64; 2],
     opts: &BenchOptions,
 ) -> Result<Simulation, GrainsError> {
     let mut sim = Simulation::from_packing(
         wide,
-        grains,
+        &grains,
         wall_z,
         &SimOptions {
             threads: opts.threads,
@@ -591,6 +590,9 @@ fn tile_sim(
             registry: opts.registry.clone(),
         },
     )?;
+    // the initial states are in the store now: free them before the first
+    // list build, so the peak is the cell's own
+    drop(grains);
     sim.start_shear();
     sim.steps(opts.tiled_warmup);
     Ok(sim)
@@ -657,8 +659,7 @@ pub fn run_scale(
             };
             let baseline = current_memory_bytes().unwrap_or(0);
             let reset = reset_peak_memory();
-            let sim = tile_sim(&wide, &grains, wall_z, &o)?;
-            drop(grains);
+            let sim = tile_sim(&wide, grains, wall_z, &o)?;
             let cell = PreparedCell {
                 sim,
                 prepare_steps,

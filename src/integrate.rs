@@ -41,7 +41,6 @@ fn drift_free(
     pos: &mut [DVec2],
     vel: &mut [DVec2],
     vel_pred: &mut [DVec2],
-    angle: &mut [f64],
     omega: &mut [f64],
     omega_pred: &mut [f64],
     force: &[DVec2],
@@ -73,7 +72,6 @@ fn drift_free(
             vel_pred[r] = v + a * h;
             let al = torque[k] * inv_inertia[k];
             let om = omega[r] + al * h;
-            angle[r] += om * dt;
             omega[r] = om;
             omega_pred[r] = om + al * h;
         }
@@ -94,7 +92,6 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
             vel,
             vel_pred,
             force,
-            angle,
             omega,
             omega_pred,
             torque,
@@ -117,7 +114,6 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
                    pos: &mut [DVec2],
                    vel: &mut [DVec2],
                    vel_pred: &mut [DVec2],
-                   angle: &mut [f64],
                    omega: &mut [f64],
                    omega_pred: &mut [f64]| {
             drift_free(
@@ -125,7 +121,6 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
                 pos,
                 vel,
                 vel_pred,
-                angle,
                 omega,
                 omega_pred,
                 force,
@@ -144,14 +139,13 @@ pub fn drift(st: &mut GrainStore, walls: &[(u8, DVec2, DVec2)], dt: f64) {
             pos.par_chunks_mut(ch)
                 .zip(vel.par_chunks_mut(ch))
                 .zip(vel_pred.par_chunks_mut(ch))
-                .zip(angle.par_chunks_mut(ch))
                 .zip(omega.par_chunks_mut(ch))
                 .zip(omega_pred.par_chunks_mut(ch))
                 .enumerate()
-                .map(|(c, (((((p, v), vp), a), o), op))| run(c * ch, p, v, vp, a, o, op))
+                .map(|(c, ((((p, v), vp), o), op))| run(c * ch, p, v, vp, o, op))
                 .reduce(|| 0.0, f64::max)
         } else {
-            run(0, pos, vel, vel_pred, angle, omega, omega_pred)
+            run(0, pos, vel, vel_pred, omega, omega_pred)
         }
     };
     // glued grains move rigidly with their wall

@@ -44,8 +44,6 @@ pub struct GrainStore {
     pub vel_pred: Vec<DVec2>,
     /// Forces of the current step.
     pub force: Vec<DVec2>,
-    /// Rotation angle.
-    pub angle: Vec<f64>,
     /// Angular velocity.
     pub omega: Vec<f64>,
     /// Predicted angular velocity for the force evaluation.
@@ -94,7 +92,6 @@ impl GrainStore {
             s.vel.push(g.vel);
             s.vel_pred.push(g.vel);
             s.force.push(DVec2::ZERO);
-            s.angle.push(0.0);
             s.omega.push(g.omega);
             s.omega_pred.push(g.omega);
             s.torque.push(0.0);
@@ -162,7 +159,6 @@ impl GrainStore {
         apply(&mut self.vel, perm);
         apply(&mut self.vel_pred, perm);
         apply(&mut self.force, perm);
-        apply(&mut self.angle, perm);
         apply(&mut self.omega, perm);
         apply(&mut self.omega_pred, perm);
         apply(&mut self.torque, perm);

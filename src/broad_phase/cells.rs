@@ -18,8 +18,6 @@ pub struct CellGrid {
     pub z0: f64,
     /// Offsets of each cell's slots (length nx·nz + 1).
     pub start: Vec<u32>,
-    /// Cell of each slot.
-    pub cell_of: Vec<u32>,
 }
 
 impl CellGrid {
@@ -50,32 +48,28 @@ impl CellGrid {
     }
 
     /// A permutation that sorts slots by cell (counting sort, stable), and
-    /// fills `start`. `cell_of` is in the new order afterwards.
+    /// fills `start`.
     pub fn sort(&mut self, pos: &[DVec2]) -> Vec<u32> {
         let ncell = self.nx * self.nz;
         self.start.clear();
         self.start.resize(ncell + 1, 0);
-        self.cell_of.clear();
         for &p in pos {
             let (cx, cz) = self.cell(p);
-            let c = (cz * self.nx + cx) as u32;
-            self.cell_of.push(c);
-            self.start[c as usize + 1] += 1;
+            self.start[cz * self.nx + cx + 1] += 1;
         }
         for c in 0..ncell {
             self.start[c + 1] += self.start[c];
         }
+        // the fill pointers double as the permutation's scratch: no per-slot
+        // cell array is kept between builds
         let mut fill = self.start.clone();
         let mut perm = vec![0u32; pos.len()];
-        for (k, &c) in self.cell_of.iter().enumerate() {
-            perm[fill[c as usize] as usize] = k as u32;
-            fill[c as usize] += 1;
+        for (k, &p) in pos.iter().enumerate() {
+            let (cx, cz) = self.cell(p);
+            let c = cz * self.nx + cx;
+            perm[fill[c] as usize] = k as u32;
+            fill[c] += 1;
         }
-        let mut sorted = vec![0u32; pos.len()];
-        for (new, &old) in perm.iter().enumerate() {
-            sorted[new] = self.cell_of[old as usize];
-        }
-        self.cell_of = sorted;
         perm
     }
 
