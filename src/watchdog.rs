@@ -77,10 +77,10 @@ pub fn watchdog_system(
         }
     }
     let mut worst = (0.0, 0usize);
-    for (k, (p, o)) in list.pairs.iter().zip(&list.out).enumerate() {
-        if o.state != 0 {
+    for (k, (p, &state)) in list.pairs.iter().zip(&list.state).enumerate() {
+        if state != crate::broad_phase::OPEN {
             let d = store.radius[p.i as usize] + store.radius[p.j as usize];
-            let rel = o.overlap / d;
+            let rel = list.geometry(&store, k).1 / d;
             if rel > worst.0 {
                 worst = (rel, k);
             }

@@ -217,7 +217,11 @@ fn static_packing_frictional_rattlers_and_sliding() {
     g[7].omega = 200.0;
     let sim = rheology_sim(0.4, &g);
     let nl = sim.world.resource::<NeighborList>();
-    let capped = nl.out.iter().filter(|o| o.state == 2).count();
+    let capped = nl
+        .state
+        .iter()
+        .filter(|&&s| s == grains::broad_phase::SLIDING)
+        .count();
     assert_eq!(
         capped, 2,
         "the kernel capped the spinning grain's two contacts"

@@ -8,4 +8,4 @@ mod cells;
 mod neighbors;
 
 pub use cells::CellGrid;
-pub use neighbors::{NeighborList, Pair, PairForce, broad_phase_system};
+pub use neighbors::{NeighborList, OPEN, Pair, PairForce, SLIDING, STICKING, broad_phase_system};

@@ -19,27 +19,35 @@ pub struct Pair {
     pub damp: f64,
 }
 
-/// What the contact kernel computed for one pair this step.
-#[derive(Debug, Clone, Copy, Default)]
+/// The force a pair exerted this step: what the gather reads, kept apart
+/// from the pair's contact state (`NeighborList::state`) and overlap
+/// (`NeighborList::overlap`) so the gather streams 24 bytes per pair. An
+/// open pair's force is zero.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairForce {
     /// Force on `i` (the force on `j` is its opposite).
     pub f: DVec2,
     /// Torque coefficient `c = n × f_t`: the torque on `i` is `r_i c`, the
     /// torque on `j` is `r_j c` (unchanged when the pair is flipped).
     pub t: f64,
-    /// Overlap δ (> 0 when in contact).
-    pub overlap: f64,
-    /// Normal force magnitude.
-    pub fn_mag: f64,
-    /// 0 open, 1 in contact, 2 sliding at the Coulomb limit.
-    pub state: u8,
 }
+
+/// A pair that is not touching (`NeighborList::state`).
+pub const OPEN: u8 = 0;
+/// A pair in contact, its tangential force inside the Coulomb cone.
+pub const STICKING: u8 = 1;
+/// A pair in contact, sliding at the Coulomb limit.
+pub const SLIDING: u8 = 2;
 
 /// The contacts of a list being replaced, by first (old) slot.
 struct Carry {
     row: Vec<u32>,
     j: Vec<u32>,
+    state: Vec<u8>,
+    /// Force and overlap: carried only when the overlap is kept (energy
+    /// accounting needs the previous step's; the plain kernel reads neither).
     out: Vec<PairForce>,
+    overlap: Vec<f64>,
     hist: Vec<DVec2>,
 }
 
@@ -52,12 +60,20 @@ pub struct NeighborList {
     pub damp_prefactor: f64,
     /// Carry tangential history across rebuilds (frictional law only).
     pub keep_history: bool,
+    /// Keep each pair's overlap of the last step (the energy-accounting
+    /// kernel needs it; the plain kernel neither reads nor writes it).
+    pub keep_overlap: bool,
     /// Candidate pairs, sorted by `i`.
     pub pairs: Vec<Pair>,
     /// Tangential spring elongation of each pair (frictional law only).
     pub hist: Vec<DVec2>,
-    /// Kernel outputs per pair.
+    /// Force of each pair this step.
     pub out: Vec<PairForce>,
+    /// Contact state of each pair: [`OPEN`], [`STICKING`] or [`SLIDING`].
+    pub state: Vec<u8>,
+    /// Overlap δ of each pair at the last step (signed separation −gap for
+    /// open pairs), only when `keep_overlap`; empty otherwise.
+    pub overlap: Vec<f64>,
     /// `row_start[i]..row_start[i+1]` are the pairs whose first slot is `i`.
     pub row_start: Vec<u32>,
     /// `rev_start[j]..rev_start[j+1]` index `rev_pair`: the pairs whose second slot is `j`.
@@ -176,6 +192,12 @@ impl NeighborList {
         let np = self.pairs.len();
         self.out.clear();
         self.out.resize(np, PairForce::default());
+        self.state.clear();
+        self.state.resize(np, OPEN);
+        self.overlap.clear();
+        if self.keep_overlap {
+            self.overlap.resize(np, 0.0);
+        }
         self.hist.clear();
         if self.keep_history {
             self.hist.resize(np, DVec2::ZERO);
@@ -193,11 +215,17 @@ impl NeighborList {
                 let (s, e) = (c.row[lo] as usize, c.row[lo + 1] as usize);
                 for q in s..e {
                     if c.j[q] as usize == hi {
-                        let mut o = c.out[q];
-                        // the force flips with the orientation (the torque
-                        // coefficient does not)
-                        o.f *= sign;
-                        self.out[k] = o;
+                        self.state[k] = c.state[q];
+                        if !c.out.is_empty() {
+                            let mut o = c.out[q];
+                            // the force flips with the orientation (the
+                            // torque coefficient does not)
+                            o.f *= sign;
+                            self.out[k] = o;
+                        }
+                        if self.keep_overlap && !c.overlap.is_empty() {
+                            self.overlap[k] = c.overlap[q];
+                        }
                         if self.keep_history && !c.hist.is_empty() {
                             self.hist[k] = sign * c.hist[q];
                         }
@@ -233,31 +261,41 @@ impl NeighborList {
         self.dirty = false;
     }
 
-    /// The pairs of the current list in contact (`state != 0`), grouped by
-    /// first slot, with their output and spring; `None` when there is no
-    /// list for `n` slots to carry over.
+    /// The pairs of the current list in contact (`state != OPEN`), grouped
+    /// by first slot, with their state and spring (and force and overlap
+    /// when the overlap is kept); `None` when there is no list for `n` slots
+    /// to carry over.
     fn take_contacts(&self, n: usize) -> Option<Carry> {
         if self.pairs.is_empty()
             || self.row_start.len() != n + 1
-            || self.out.len() != self.pairs.len()
+            || self.state.len() != self.pairs.len()
         {
             return None;
         }
         let with_hist = self.keep_history && self.hist.len() == self.pairs.len();
-        let nc = self.out.iter().filter(|o| o.state != 0).count();
+        let with_energy = self.keep_overlap
+            && self.overlap.len() == self.pairs.len()
+            && self.out.len() == self.pairs.len();
+        let nc = self.state.iter().filter(|&&s| s != OPEN).count();
+        let cap = |on: bool| if on { nc } else { 0 };
         let mut c = Carry {
             row: Vec::with_capacity(n + 1),
             j: Vec::with_capacity(nc),
-            out: Vec::with_capacity(nc),
-            hist: Vec::with_capacity(if with_hist { nc } else { 0 }),
+            state: Vec::with_capacity(nc),
+            out: Vec::with_capacity(cap(with_energy)),
+            overlap: Vec::with_capacity(cap(with_energy)),
+            hist: Vec::with_capacity(cap(with_hist)),
         };
         c.row.push(0);
         for i in 0..n {
             for q in self.row_start[i] as usize..self.row_start[i + 1] as usize {
-                let o = &self.out[q];
-                if o.state != 0 {
+                if self.state[q] != OPEN {
                     c.j.push(self.pairs[q].j);
-                    c.out.push(*o);
+                    c.state.push(self.state[q]);
+                    if with_energy {
+                        c.out.push(self.out[q]);
+                        c.overlap.push(self.overlap[q]);
+                    }
                     if with_hist {
                         c.hist.push(self.hist[q]);
                     }
@@ -268,11 +306,32 @@ impl NeighborList {
         Some(c)
     }
 
+    /// Unit normal from `i` to `j` and overlap δ = r_i + r_j − |d| (> 0 in
+    /// contact) of pair `k`, from the current positions: what observers use
+    /// instead of a stored copy (the kernel saw the same positions).
+    pub fn geometry(&self, store: &GrainStore, k: usize) -> (DVec2, f64) {
+        let p = self.pairs[k];
+        let (i, j) = (p.i as usize, p.j as usize);
+        let d = store.min_image(store.pos[j] - store.pos[i]);
+        let dist = d.length();
+        (d / dist, store.radius[i] + store.radius[j] - dist)
+    }
+
+    /// Normal force magnitude of pair `k` this step, `−f·n` (the tangential
+    /// force is normal to `n`), zero for an open pair.
+    pub fn normal_force(&self, store: &GrainStore, k: usize) -> f64 {
+        if self.state[k] == OPEN {
+            return 0.0;
+        }
+        let (n, _) = self.geometry(store, k);
+        -self.out[k].f.dot(n)
+    }
+
     /// Number of pairs in contact (overlap > 0), split into free–free and free–wall.
     pub fn contact_counts(&self, store: &GrainStore) -> (usize, usize) {
         let (mut ff, mut fw) = (0, 0);
-        for (p, o) in self.pairs.iter().zip(&self.out) {
-            if o.state != 0 {
+        for (p, &s) in self.pairs.iter().zip(&self.state) {
+            if s != OPEN {
                 if store.body[p.i as usize] == FREE && store.body[p.j as usize] == FREE {
                     ff += 1;
                 } else {

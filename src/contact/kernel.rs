@@ -10,7 +10,7 @@
 use super::normal::normal_force;
 use super::params::ContactParams;
 use super::tangential::tangential_force;
-use crate::broad_phase::{NeighborList, Pair, PairForce};
+use crate::broad_phase::{NeighborList, OPEN, Pair, PairForce, SLIDING, STICKING};
 use crate::clock::Clock;
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
@@ -66,9 +66,10 @@ struct View<'a> {
     half_width: f64,
 }
 
-/// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's output
-/// slot and returns its force on `i` and its torque coefficient `c` (torque
-/// `r c` on either grain); an open pair returns zeros.
+/// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's force,
+/// state, spring and (with `ENERGY`) overlap, and returns its force on `i`
+/// and its torque coefficient `c` (torque `r c` on either grain); an open
+/// pair returns zeros.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
@@ -77,6 +78,8 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     ri: f64,
     p: &Pair,
     out: &mut PairForce,
+    state: &mut u8,
+    overlap: &mut f64,
     hist: &mut DVec2,
     st: &View,
     prm: &ContactParams,
@@ -99,10 +102,10 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
         if ENERGY {
             // keep the signed separation for the next step's bookkeeping
             let gap = rs - r2.sqrt();
-            if out.state != 0 {
+            if *state != OPEN {
                 // opened during this step: its stored energy is gone, less the
                 // trapezoidal work its last force did over the step
-                let e0 = 0.5 * prm.kn * out.overlap * out.overlap
+                let e0 = 0.5 * prm.kn * *overlap * *overlap
                     + if FRICTION {
                         0.5 * prm.kt * hist.length_squared()
                     } else {
@@ -111,17 +114,17 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
                 let w = 0.5 * pair_work(out, &PairForce::default(), st, i, j, ri, rj, dt);
                 en.normal_dissipation += e0 - w;
             }
-            *out = PairForce {
-                overlap: gap,
-                ..PairForce::default()
-            };
+            *out = PairForce::default();
+            *state = OPEN;
+            *overlap = gap;
             if FRICTION {
                 *hist = DVec2::ZERO;
             }
-        } else if out.state != 0 {
-            // opened this step (an open pair's slot and spring are zero
+        } else if *state != OPEN {
+            // opened this step (an open pair's force and spring are zero
             // already, so the common case writes nothing)
             *out = PairForce::default();
+            *state = OPEN;
             if FRICTION {
                 *hist = DVec2::ZERO;
             }
@@ -136,11 +139,11 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     let vn = vrel.dot(n);
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
     let mut f = -fn_mag * n;
-    let (mut c, mut state) = (0.0, 1u8);
+    let (mut c, mut new_state) = (0.0, STICKING);
     // energy stored in this pair before the step (the spring is rotated
     // into the tangent plane length-preserving, so |s| is the old one)
-    let e_old = if ENERGY && out.state != 0 {
-        0.5 * prm.kn * out.overlap * out.overlap
+    let e_old = if ENERGY && *state != OPEN {
+        0.5 * prm.kn * *overlap * *overlap
             + if FRICTION {
                 0.5 * prm.kt * hist.length_squared()
             } else {
@@ -156,21 +159,17 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
         f += ft;
         c = n.perp_dot(ft);
         if sliding {
-            state = 2;
+            new_state = SLIDING;
         }
         if ENERGY {
             en.slip_dissipation += lost;
             en.normal_dissipation -= lost;
         }
     }
-    *out = PairForce {
-        f,
-        t: c,
-        overlap: delta,
-        fn_mag,
-        state,
-    };
+    *out = PairForce { f, t: c };
+    *state = new_state;
     if ENERGY {
+        *overlap = delta;
         // exact discrete budget of the pair: the trapezoidal work of its force
         // and torques on the actual step displacements, less the change of
         // its stored energy, is what it dissipated (the slip share is booked
@@ -255,9 +254,15 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
 ) -> ContactEnergy {
     let mut total = ContactEnergy::default();
     let n = st.len();
+    if ENERGY {
+        // from now on every rebuild carries the overlaps
+        nl.keep_overlap = true;
+    }
     let NeighborList {
         pairs,
         out,
+        state,
+        overlap,
         hist,
         row_start,
         rev_start,
@@ -267,8 +272,12 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     } = nl;
     assert_eq!(row_start.len(), n + 1, "neighbour list out of date");
     assert_eq!(out.len(), pairs.len());
+    assert_eq!(state.len(), pairs.len());
     if FRICTION && hist.len() != pairs.len() {
         hist.resize(pairs.len(), DVec2::ZERO);
+    }
+    if ENERGY && overlap.len() != pairs.len() {
+        overlap.resize(pairs.len(), 0.0);
     }
     let GrainStore {
         pos,
@@ -296,6 +305,12 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     chunk_energy.clear();
     chunk_energy.resize(nchunks, ContactEnergy::default());
     let out_p = SharedMut(out.as_mut_ptr());
+    let state_p = SharedMut(state.as_mut_ptr());
+    let overlap_p = SharedMut(if ENERGY {
+        overlap.as_mut_ptr()
+    } else {
+        std::ptr::null_mut()
+    });
     let hist_p = SharedMut(if FRICTION {
         hist.as_mut_ptr()
     } else {
@@ -308,7 +323,14 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
         let (k0, k1) = (row_start[g0] as usize, row_start[g0 + fc.len()] as usize);
         // SAFETY: chunks cover disjoint row ranges, hence disjoint pair ranges
         let o = unsafe { out_p.slice(k0, k1) };
+        let s = unsafe { state_p.slice(k0, k1) };
+        let ov: &mut [f64] = if ENERGY {
+            unsafe { overlap_p.slice(k0, k1) }
+        } else {
+            &mut []
+        };
         let mut dummy = DVec2::ZERO;
+        let mut dummy_ov = 0.0;
         let h: &mut [DVec2] = if FRICTION {
             unsafe { hist_p.slice(k0, k1) }
         } else {
@@ -324,12 +346,15 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
             let mut ti = 0.0;
             for k in a..b {
                 let hk = if FRICTION { &mut h[k] } else { &mut dummy };
+                let ok = if ENERGY { &mut ov[k] } else { &mut dummy_ov };
                 let (f, cc) = pair_kernel::<FRICTION, ENERGY>(
                     i,
                     pi,
                     ri,
                     &pairs[k0 + k],
                     &mut o[k],
+                    &mut s[k],
+                    ok,
                     hk,
                     &view,
                     prm,

@@ -3,7 +3,7 @@
 //! contact kernel's per-pair outputs into reusable per-slot buffers.
 //!
 //! **Contacts** are the pairs the kernel found overlapping this step
-//! (`PairForce.state != 0`), between two mobile grains or a mobile grain and a
+//! (`NeighborList::state` not `OPEN`), between two mobile grains or a mobile grain and a
 //! wall grain (glued grains are never counted as grains themselves).
 //!
 //! **Sliding**: a contact slides when its tangential force is at the Coulomb
@@ -18,7 +18,7 @@
 //! rattlers). Removal is iterated until no grain changes, since removing a
 //! rattler can turn its neighbours into rattlers.
 
-use crate::broad_phase::NeighborList;
+use crate::broad_phase::{NeighborList, OPEN, SLIDING};
 use crate::store::{FREE, GrainStore};
 use glam::DVec2;
 
@@ -70,7 +70,8 @@ impl Network {
         self.pair_sliding.resize(nl.pairs.len(), false);
         let frictional = mu > 0.0;
         for (k, (p, o)) in nl.pairs.iter().zip(&nl.out).enumerate() {
-            if o.state == 0 {
+            let state = nl.state[k];
+            if state == OPEN {
                 continue;
             }
             let (i, j) = (p.i as usize, p.j as usize);
@@ -82,8 +83,10 @@ impl Network {
                 let d = st.min_image(st.pos[j] - st.pos[i]);
                 let nrm = d.normalize_or_zero();
                 let ft = o.f - o.f.dot(nrm) * nrm;
-                let slides = o.state == 2 || ft.length() >= (1.0 - tol) * mu * o.fn_mag;
-                if slides && o.fn_mag > 0.0 {
+                // the normal force magnitude: −f·n (f_t is normal to n)
+                let fn_mag = -o.f.dot(nrm);
+                let slides = state == SLIDING || ft.length() >= (1.0 - tol) * mu * fn_mag;
+                if slides && fn_mag > 0.0 {
                     self.pair_sliding[k] = true;
                     self.sliding[i] += 1;
                     self.sliding[j] += 1;
@@ -109,9 +112,9 @@ impl Network {
             }
             self.contacts_nr.fill(0);
             self.sliding_nr.fill(0);
-            for (k, (p, o)) in nl.pairs.iter().zip(&nl.out).enumerate() {
+            for (k, (p, &state)) in nl.pairs.iter().zip(&nl.state).enumerate() {
                 let (i, j) = (p.i as usize, p.j as usize);
-                if o.state == 0 || self.rattler[i] || self.rattler[j] {
+                if state == OPEN || self.rattler[i] || self.rattler[j] {
                     continue;
                 }
                 self.contacts_nr[i] += 1;

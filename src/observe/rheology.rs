@@ -259,8 +259,8 @@ impl Rheology {
         } = self;
         let out = blocks.sample_mut();
         // contact stress, branch vectors split over bins
-        for (p, o) in nl.pairs.iter().zip(&nl.out) {
-            if o.state == 0 {
+        for ((p, o), &state) in nl.pairs.iter().zip(&nl.out).zip(&nl.state) {
+            if state == crate::broad_phase::OPEN {
                 continue;
             }
             let (i, j) = (p.i as usize, p.j as usize);
