@@ -1,4 +1,4 @@
-//! The command line: `run`, `check` and `bench`. Plugin crates build their
+//! The command line: `run`, `check`, `sweep`, `study`, `theory` and `bench`. Plugin crates build their
 //! own binary by calling [`main_with`] with their registry, so a new plugin
 //! needs no edit of grains' sources.
 
@@ -59,6 +59,8 @@ enum Cmd {
         #[command(subcommand)]
         what: crate::study::StudyCommand,
     },
+    /// Run a sweep file's points in parallel (or write a SLURM job array), with a results table.
+    Sweep(crate::sweep::SweepArgs),
     /// Time a scenario's shearing steps and print particle-steps per second.
     Bench {
         /// Scenario file (RON); the built-in default when omitted.
@@ -219,6 +221,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             Ok(())
         }
         Cmd::Study { what } => crate::study::command(what, registry),
+        Cmd::Sweep(args) => crate::sweep::command(args, registry),
         Cmd::Theory { what } => crate::theory::command::run(what),
         Cmd::Bench {
             scenario,

@@ -27,6 +27,7 @@ pub mod schedule;
 pub mod sim;
 pub mod store;
 pub mod study;
+pub mod sweep;
 pub mod theory;
 pub mod walls;
 pub mod watchdog;

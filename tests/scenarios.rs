@@ -167,12 +167,16 @@ fn every_scenario_meets_its_expectations() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// The default scenario and every scenario in `scenarios/` validate and build.
+/// The default scenario and every scenario in `scenarios/` validate and build
+/// (sweep files, `*.sweep.ron`, are checked in `tests/sweep.rs`).
 #[test]
 fn shipped_scenarios_are_valid() {
     let _ = LoadedScenario::builtin_default();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     for e in std::fs::read_dir(dir).unwrap().flatten() {
+        if e.path().to_string_lossy().ends_with(".sweep.ron") {
+            continue; // sweep files: tests/sweep.rs
+        }
         let l = LoadedScenario::from_file(&e.path()).unwrap_or_else(|err| panic!("{err}"));
         Simulation::new(
             &l,

@@ -1,0 +1,279 @@
+//! Running a sweep's points in parallel (one thread each), skipping the
+//! points already completed, and writing the results table as points finish.
+
+use super::table::{collect, same_scenario};
+use super::{Sweep, SweepPoint};
+use crate::error::GrainsError;
+use crate::plugin::PluginRegistry;
+use crate::sim::{RunOverrides, SimOptions, Simulation};
+use std::collections::HashMap;
+use std::fmt;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// A receiver of progress events.
+pub type EventSink = Arc<dyn Fn(&SweepEvent) + Send + Sync>;
+
+/// How to run a sweep.
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// Runs at once, each single-threaded (0 = one per core).
+    pub jobs: usize,
+    /// Plugins the scenarios may name.
+    pub registry: PluginRegistry,
+    /// Set to stop: runs in progress end `interrupted`, no new run starts.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Receives every progress event; `None` prints them on stderr.
+    pub on_event: Option<EventSink>,
+}
+
+/// Progress of a sweep, one event per point start, finish or skip.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SweepEvent {
+    /// The point's folder already holds a completed run of the same scenario.
+    Skipped {
+        /// 1-based index of the point.
+        index: usize,
+        /// Points in the sweep.
+        total: usize,
+        /// The point's label.
+        label: String,
+    },
+    /// A run started.
+    Started {
+        /// 1-based index of the point.
+        index: usize,
+        /// Points in the sweep.
+        total: usize,
+        /// The point's label.
+        label: String,
+    },
+    /// A run ended.
+    Finished {
+        /// 1-based index of the point.
+        index: usize,
+        /// Points in the sweep.
+        total: usize,
+        /// The point's label.
+        label: String,
+        /// `completed`, `failed` (watchdog), `interrupted`, or `error`.
+        status: String,
+        /// Wall seconds of the run.
+        seconds: f64,
+        /// The watchdog's diagnostic or the error, if any.
+        message: Option<String>,
+    },
+}
+
+impl fmt::Display for SweepEvent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SweepEvent::Skipped {
+                index,
+                total,
+                label,
+            } => write!(f, "[{index}/{total}] skip   {label} (completed earlier)"),
+            SweepEvent::Started {
+                index,
+                total,
+                label,
+            } => write!(f, "[{index}/{total}] start  {label}"),
+            SweepEvent::Finished {
+                index,
+                total,
+                label,
+                status,
+                seconds,
+                message,
+            } => {
+                write!(
+                    f,
+                    "[{index}/{total}] finish {label}: {status} in {seconds:.1} s"
+                )?;
+                if let Some(m) = message {
+                    write!(f, " ({m})")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// What a point's folder holds: `completed` (same scenario, completed),
+/// `missing` (no run), `stale` (a run of another scenario), or the status of
+/// an unfinished run (`running`, `interrupted`, `failed`).
+pub fn point_state(dir: &Path, point: &SweepPoint) -> String {
+    let Ok(meta) = std::fs::read_to_string(dir.join("meta.json")) else {
+        return "missing".into();
+    };
+    if !same_scenario(dir, point) {
+        return "stale".into();
+    }
+    serde_json::from_str::<serde_json::Value>(&meta)
+        .ok()
+        .and_then(|m| m.get("status").and_then(|s| s.as_str()).map(String::from))
+        .unwrap_or_else(|| "missing".into())
+}
+
+fn io(e: std::io::Error, p: &Path) -> GrainsError {
+    GrainsError::Io {
+        message: format!("cannot write: {e}"),
+        path: p.display().to_string(),
+    }
+}
+
+/// Make `dir` ready for a fresh run of `point`: the stale `meta.json` goes
+/// first (so that a run killed from here on is never taken as completed),
+/// then the point's resolved scenario is written as `scenario.ron`.
+pub(crate) fn prepare_folder(dir: &Path, point: &SweepPoint) -> Result<(), GrainsError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
+    let meta = dir.join("meta.json");
+    match std::fs::remove_file(&meta) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io(e, &meta)),
+    }
+    let p = dir.join("scenario.ron");
+    crate::output::write_atomic(&p, &point.scenario.resolved_ron()).map_err(|e| io(e, &p))
+}
+
+/// Run one point into its folder; returns (status, message).
+fn run_point(
+    point: &SweepPoint,
+    dir: &Path,
+    registry: &PluginRegistry,
+    stop: Arc<AtomicBool>,
+) -> Result<(String, Option<String>), GrainsError> {
+    prepare_folder(dir, point)?;
+    let mut sim = Simulation::new(
+        &point.scenario,
+        &SimOptions {
+            threads: 1,
+            out_dir: Some(dir.to_path_buf()),
+            registry: registry.clone(),
+        },
+    )?;
+    let meta = sim.run(Some(dir), RunOverrides::default(), stop, &mut |_| {})?;
+    Ok((meta.status, meta.failure.map(|d| d.message)))
+}
+
+/// Run every point of `sweep` not yet completed into `out_dir/<label>/`,
+/// `jobs` at a time, and write `out_dir/results.csv` (rewritten as each
+/// point finishes). A point that fails (watchdog, error) does not stop the
+/// others; its status is in the table. Returns the table of every point.
+pub fn run(
+    sweep: &Sweep,
+    out_dir: &Path,
+    opts: &RunOptions,
+) -> Result<super::ResultsTable, GrainsError> {
+    std::fs::create_dir_all(out_dir).map_err(|e| io(e, out_dir))?;
+    if let Some(src) = &sweep.source {
+        let p = out_dir.join("sweep.ron");
+        crate::output::write_atomic(&p, src).map_err(|e| io(e, &p))?;
+    }
+    let total = sweep.points.len();
+    let emit = |e: SweepEvent| match &opts.on_event {
+        Some(f) => f(&e),
+        None => eprintln!("grains sweep {}: {e}", sweep.name),
+    };
+    let mut todo = Vec::new();
+    for (i, p) in sweep.points.iter().enumerate() {
+        if point_state(&out_dir.join(&p.label), p) == "completed" {
+            emit(SweepEvent::Skipped {
+                index: i + 1,
+                total,
+                label: p.label.clone(),
+            });
+        } else {
+            todo.push(i);
+        }
+    }
+    let jobs = if opts.jobs == 0 {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    } else {
+        opts.jobs
+    }
+    .min(todo.len())
+    .max(1);
+    let stop = opts
+        .stop
+        .clone()
+        .unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
+    let next = AtomicUsize::new(0);
+    let errors: Mutex<HashMap<String, String>> = Mutex::new(HashMap::new());
+    let table_lock = Mutex::new(());
+    let results = out_dir.join("results.csv");
+    let write_table = || -> Result<(), GrainsError> {
+        let _g = table_lock.lock().unwrap_or_else(|e| e.into_inner());
+        let errs = errors.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        collect(sweep, out_dir, &errs).write(&results)
+    };
+    let first_io: Mutex<Option<GrainsError>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| {
+                loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&i) = todo.get(k) else { break };
+                    let p = &sweep.points[i];
+                    let dir = out_dir.join(&p.label);
+                    emit(SweepEvent::Started {
+                        index: i + 1,
+                        total,
+                        label: p.label.clone(),
+                    });
+                    let t0 = Instant::now();
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_point(p, &dir, &opts.registry, stop.clone())
+                    }));
+                    let (status, message) = match r {
+                        Ok(Ok(x)) => x,
+                        Ok(Err(e)) => ("error".to_string(), Some(e.to_string())),
+                        Err(panic) => {
+                            let m = panic
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_else(|| "panic".into());
+                            ("error".to_string(), Some(format!("panicked: {m}")))
+                        }
+                    };
+                    if let (true, Some(m)) = (status == "error", &message) {
+                        errors
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .insert(p.label.clone(), m.clone());
+                    }
+                    emit(SweepEvent::Finished {
+                        index: i + 1,
+                        total,
+                        label: p.label.clone(),
+                        status,
+                        seconds: t0.elapsed().as_secs_f64(),
+                        message,
+                    });
+                    if let Err(e) = write_table() {
+                        first_io
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .get_or_insert(e);
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = first_io.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    let errs = errors.into_inner().unwrap_or_else(|e| e.into_inner());
+    let table = collect(sweep, out_dir, &errs);
+    table.write(&results)?;
+    Ok(table)
+}
