@@ -829,3 +829,115 @@ fn shipped_sweeps_expand() {
     assert_eq!(v, [0.25, 0.5, 1.0]);
     assert_eq!(sw.points[0].label, "speed=0.25");
 }
+
+#[test]
+fn failed_and_erroring_points_are_reported_and_rerun() {
+    let dir = temp_dir("failed");
+    std::fs::write(dir.join("tiny.ron"), TINY).unwrap();
+    let path = dir.join("bad_points.ron");
+    std::fs::write(
+        &path,
+        r#"(
+    base: "tiny.ron",
+    combine: Zip,
+    vary: [
+        ("watchdog.max_overlap", [0.1, 1e-9, 0.1]),
+        ("plugins", [[], [], [(name: "no_such_plugin")]]),
+    ],
+)"#,
+    )
+    .unwrap();
+    let sw = sweep::load(&path).unwrap();
+    let out = dir.join("out");
+    for pass in 0..2 {
+        let (opts, events) = recording(2, None);
+        let t = sweep::run(&sw, &out, &opts).unwrap();
+        let status: Vec<&str> = (0..3).map(|r| t.get(r, "status").unwrap()).collect();
+        assert_eq!(status, ["completed", "failed", "error"]);
+        assert!(
+            t.get(1, "message").unwrap().contains("overlap"),
+            "{:?}",
+            t.get(1, "message")
+        );
+        assert!(
+            t.get(2, "message")
+                .unwrap()
+                .contains("unknown plugin `no_such_plugin`")
+        );
+        let k = kinds(&events.lock().unwrap());
+        if pass == 0 {
+            assert_eq!(k.len(), 6, "{k:?}");
+        } else {
+            // the completed point is skipped, the failed ones run again
+            assert_eq!(
+                k,
+                [
+                    "finish 2 failed",
+                    "finish 3 error",
+                    "skip 1",
+                    "start 2",
+                    "start 3"
+                ]
+            );
+        }
+    }
+}
+
+#[test]
+fn command_line_collect_reports_missing_points() {
+    let dir = temp_dir("collect");
+    std::fs::write(dir.join("tiny.ron"), TINY).unwrap();
+    let path = dir.join("two.ron");
+    std::fs::write(
+        &path,
+        r#"(name: "two", base: "tiny.ron", vary: [("seed", [1, 2])])"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+            .arg("sweep")
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let err = run(&["--collect"]);
+    assert!(err.contains("collected 0 of 2 points completed"), "{err}");
+    assert!(
+        err.contains("not completed: seed=1 (missing), seed=2 (missing)"),
+        "{err}"
+    );
+    let t =
+        sweep::ResultsTable::from_csv(&std::fs::read_to_string(out.join("results.csv")).unwrap())
+            .unwrap();
+    assert_eq!(t.rows.len(), 2);
+    assert_eq!(t.get(1, "status"), Some("missing"));
+    // run one point by hand from its scenario, as a SLURM task would
+    let err = run(&["--slurm", "--time", "00:01:00"]);
+    assert!(err.contains("2 of 2 points to run"), "{err}");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+        .arg("run")
+        .arg(out.join("seed=2/scenario.ron"))
+        .arg("--out")
+        .arg(out.join("seed=2"))
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let err = run(&["--collect"]);
+    assert!(err.contains("collected 1 of 2 points completed"), "{err}");
+    assert!(err.contains("not completed: seed=1 (missing)"), "{err}");
+    // the sweep itself then runs only the other point, with progress lines
+    let err = run(&["--jobs", "1"]);
+    assert!(
+        err.contains("[2/2] skip   seed=2 (completed earlier)"),
+        "{err}"
+    );
+    assert!(err.contains("[1/2] start  seed=1"), "{err}");
+    assert!(err.contains("[1/2] finish seed=1: completed in"), "{err}");
+    assert!(err.contains("2 of 2 points completed"), "{err}");
+}

@@ -596,6 +596,10 @@ pub fn command(
         return Ok(());
     }
     if args.collect {
+        std::fs::create_dir_all(&out).map_err(|e| GrainsError::Io {
+            message: format!("cannot create the sweep folder: {e}"),
+            path: out.display().to_string(),
+        })?;
         let table = collect(&sweep, &out, &Default::default());
         let path = out.join("results.csv");
         table.write(&path)?;
