@@ -129,10 +129,23 @@ impl GrainStore {
         self.pos.is_empty()
     }
 
-    /// Minimum-image separation `b − a` along x.
+    /// Minimum-image separation `b − a` along x. Separations of wrapped
+    /// positions (|d.x| < width) take one compare and at most one shift; the
+    /// general case falls back to `round` (a libm call without SSE4.1).
     #[inline(always)]
     pub fn min_image(&self, mut d: DVec2) -> DVec2 {
-        d.x -= self.width * (d.x / self.width).round();
+        let w = self.width;
+        let h = 0.5 * w;
+        if d.x > h {
+            d.x -= w;
+        } else if d.x < -h {
+            d.x += w;
+        } else {
+            return d;
+        }
+        if d.x.abs() > h {
+            d.x -= w * (d.x / w).round();
+        }
         d
     }
 
@@ -217,5 +230,29 @@ impl GrainStore {
             .filter(|&k| self.body[k] == FREE)
             .map(|k| self.mass[k] * self.vel[k])
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::GrainStore;
+    use glam::DVec2;
+
+    /// The branch form of the minimum image agrees with the `round` form
+    /// everywhere but at exact half-period ties, for any separation.
+    #[test]
+    fn min_image_matches_round() {
+        let st = GrainStore {
+            width: 40.0,
+            ..Default::default()
+        };
+        for k in -4000..=4000 {
+            let x = k as f64 * 0.0371 + 1e-7;
+            let d = st.min_image(DVec2::new(x, 1.5));
+            let r = x - 40.0 * (x / 40.0).round();
+            assert!(d.x.abs() <= 20.0, "{x} -> {}", d.x);
+            assert!((d.x - r).abs() < 1e-12, "{x}: {} vs {r}", d.x);
+            assert_eq!(d.y, 1.5);
+        }
     }
 }

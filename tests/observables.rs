@@ -718,3 +718,86 @@ fn shear_stress_jumps_by_the_micro_rheometer_force() {
         -jb
     );
 }
+
+/// Γ̇ by pairs visited once (one thread) and by per-grain scans (a pool of
+/// two, above 4096 slots) agree to rounding on a noisy sheared packing with
+/// glued grains, and a pure shear gives γ̇ exactly by both.
+#[test]
+fn gammadot_serial_pairs_match_parallel_scans() {
+    use grains::observe::gammadot::{CellList, shear_rate_field};
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (w, nz) = (80.0, 70);
+    let mut grains = Vec::new();
+    for k in 0..(80 * nz) {
+        let (ix, iz) = (k % 80, k / 80);
+        let pos = DVec2::new(
+            ix as f64 + 0.3 * rng.random::<f64>(),
+            iz as f64 + 0.3 * rng.random::<f64>(),
+        );
+        let body = if iz == 0 {
+            1
+        } else if iz == nz - 1 {
+            2
+        } else {
+            FREE
+        };
+        let vel = DVec2::new(0.37 * pos.y + 0.1 * (rng.random::<f64>() - 0.5), 0.0);
+        grains.push(GrainInit {
+            pos,
+            vel,
+            omega: 0.0,
+            radius: 0.5,
+            mass: 1.0,
+            body,
+        });
+    }
+    let st = GrainStore::new(w, &grains, [0.0, (nz - 1) as f64]);
+    let mut cells = CellList::default();
+    cells.build(&st, 3.0);
+    let field = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut out = vec![0.0; st.len()];
+        pool.install(|| shear_rate_field(&st, &cells, 1.0, 3.0, &mut out));
+        out
+    };
+    let (a, b) = (field(1), field(2));
+    let mut finite = 0;
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        if st.body[k] == FREE {
+            assert!(x.is_finite() && y.is_finite(), "slot {k}: {x} {y}");
+            assert!(
+                (x - y).abs() <= 1e-12 * (1.0 + x.abs()),
+                "slot {k}: {x} vs {y}"
+            );
+            finite += 1;
+        } else {
+            assert!(x.is_nan() && y.is_nan());
+        }
+    }
+    assert!(finite > 4096);
+    // no noise: exactly the imposed rate at every mobile grain, both ways
+    let mut clean = st.clone();
+    for k in 0..clean.len() {
+        clean.vel[k].x = 0.37 * clean.pos[k].y - 1.0;
+    }
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut out = vec![0.0; clean.len()];
+        pool.install(|| shear_rate_field(&clean, &cells, 1.0, 3.0, &mut out));
+        for k in 0..clean.len() {
+            if clean.body[k] == FREE {
+                assert!(
+                    (out[k] - 0.37).abs() < 1e-12,
+                    "{threads} threads, slot {k}: {}",
+                    out[k]
+                );
+            }
+        }
+    }
+}

@@ -106,9 +106,68 @@ impl CellList {
 
 /// Γ̇ at every slot into `out` (NaN for glued grains and grains without a
 /// neighbour off their own z), weight width `delta`, cut at `rc`.
+///
+/// On one thread (or below 4096 slots) each pair is visited once and its
+/// terms, the same for both grains, are added to both: half the distances
+/// and weights of a per-grain scan. On a pool each grain scans its own
+/// neighbourhood; the two orders of summation agree to rounding (~1e-15
+/// relative), and each is the same from run to run.
 pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, out: &mut [f64]) {
     let inv2d2 = 0.5 / (delta * delta);
     let rc2 = rc * rc;
+    let cell_of = |p: glam::DVec2| {
+        let cx = ((p.x / cells.cw) as usize).min(cells.nx - 1);
+        let cz = (((p.y - cells.z0) / cells.ch) as usize).min(cells.nz - 1);
+        (cx, cz)
+    };
+    if rayon::current_num_threads() == 1 || out.len() <= 4096 {
+        let n = out.len();
+        let mut den = vec![0.0; n];
+        out.fill(0.0);
+        for i in 0..n {
+            let free_i = st.body[i] == FREE;
+            let pi = st.pos[i];
+            let ui = st.vel[i].x;
+            let (cx, cz) = cell_of(pi);
+            let (cols, ncol) = cells.columns(cx);
+            for czn in cz.saturating_sub(1)..=(cz + 1).min(cells.nz - 1) {
+                for &cxn in &cols[..ncol] {
+                    let c = czn * cells.nx + cxn;
+                    for &j in &cells.items[cells.start[c] as usize..cells.start[c + 1] as usize] {
+                        let j = j as usize;
+                        let free_j = st.body[j] == FREE;
+                        if j <= i || !(free_i || free_j) {
+                            continue;
+                        }
+                        let d = st.min_image(st.pos[j] - pi);
+                        let r2 = d.length_squared();
+                        if r2 >= rc2 {
+                            continue;
+                        }
+                        let w = (-r2 * inv2d2).exp();
+                        let a = (st.vel[j].x - ui) * d.y * w;
+                        let b = d.y * d.y * w;
+                        if free_i {
+                            out[i] += a;
+                            den[i] += b;
+                        }
+                        if free_j {
+                            out[j] += a;
+                            den[j] += b;
+                        }
+                    }
+                }
+            }
+        }
+        for (k, (o, &dk)) in out.iter_mut().zip(&den).enumerate() {
+            *o = if st.body[k] == FREE && dk > 0.0 {
+                *o / dk
+            } else {
+                f64::NAN
+            };
+        }
+        return;
+    }
     let one = |i: usize, o: &mut f64| {
         if st.body[i] != FREE {
             *o = f64::NAN;
@@ -116,8 +175,7 @@ pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, 
         }
         let pi = st.pos[i];
         let ui = st.vel[i].x;
-        let cx = ((pi.x / cells.cw) as usize).min(cells.nx - 1);
-        let cz = (((pi.y - cells.z0) / cells.ch) as usize).min(cells.nz - 1);
+        let (cx, cz) = cell_of(pi);
         let (cols, ncol) = cells.columns(cx);
         let (mut num, mut den) = (0.0, 0.0);
         for czn in cz.saturating_sub(1)..=(cz + 1).min(cells.nz - 1) {
@@ -141,17 +199,11 @@ pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, 
         }
         *o = if den > 0.0 { num / den } else { f64::NAN };
     };
-    if rayon::current_num_threads() > 1 && out.len() > 4096 {
-        out.par_chunks_mut(1024).enumerate().for_each(|(c, ch)| {
-            for (k, o) in ch.iter_mut().enumerate() {
-                one(c * 1024 + k, o);
-            }
-        });
-    } else {
-        for (i, o) in out.iter_mut().enumerate() {
-            one(i, o);
+    out.par_chunks_mut(1024).enumerate().for_each(|(c, ch)| {
+        for (k, o) in ch.iter_mut().enumerate() {
+            one(c * 1024 + k, o);
         }
-    }
+    });
 }
 
 /// The Γ̇ observable.
