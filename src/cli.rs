@@ -42,6 +42,11 @@ enum Cmd {
         /// Measured shear strain (replaces `run.strain`).
         #[arg(long)]
         strain: Option<f64>,
+        /// Continue the run in this folder from its checkpoint (with the
+        /// scenario, plan and thread count it was started with; a SCENARIO
+        /// given too must be the same).
+        #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
+        resume: Option<PathBuf>,
     },
     /// Validate a scenario and print it resolved, with derived numbers and scheduled systems.
     Check {
@@ -167,19 +172,57 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             threads,
             steps,
             strain,
+            resume,
         } => {
-            let l = load(&scenario)?;
-            let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
-            let mut sim = Simulation::new(
-                &l,
-                &SimOptions {
-                    threads,
-                    out_dir: Some(out.clone()),
-                    registry,
-                },
-            )?;
+            let (l, out, mut sim) = match resume {
+                Some(dir) => {
+                    let path = dir.join(crate::checkpoint::CHECKPOINT_FILE);
+                    let ck = crate::checkpoint::Checkpoint::read(&path)?;
+                    // the scenario given, or the checkpoint's own copy
+                    let l = match &scenario {
+                        Some(p) => LoadedScenario::from_file(p)?,
+                        None => LoadedScenario::from_str(&ck.header.scenario, &ck.header.origin)?,
+                    };
+                    let opts = SimOptions {
+                        threads,
+                        out_dir: Some(dir.clone()),
+                        registry,
+                    };
+                    let sim = Simulation::resume_from(&l, &ck, &opts).map_err(|e| match e {
+                        crate::GrainsError::Checkpoint { path: p, message } if p.is_empty() => {
+                            crate::GrainsError::Checkpoint {
+                                path: path.display().to_string(),
+                                message,
+                            }
+                        }
+                        e => e,
+                    })?;
+                    eprintln!(
+                        "grains: resuming {} at step {} ({})",
+                        dir.display(),
+                        ck.header.step,
+                        ck.header.phase
+                    );
+                    (l, dir, sim)
+                }
+                None => {
+                    let l = load(&scenario)?;
+                    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
+                    let sim = Simulation::new(
+                        &l,
+                        &SimOptions {
+                            threads,
+                            out_dir: Some(out.clone()),
+                            registry,
+                        },
+                    )?;
+                    (l, out, sim)
+                }
+            };
             let stop = Arc::new(AtomicBool::new(false));
             {
+                // Ctrl-C, SIGTERM and SIGHUP: stop at the next chunk, write
+                // the checkpoint, finish the files, status `interrupted`
                 let s = stop.clone();
                 let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
             }
@@ -216,6 +259,12 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 meta.particle_steps_per_second,
                 out.display()
             );
+            if meta.status == "interrupted" {
+                eprintln!(
+                    "grains: checkpoint written; continue with `grains run --resume {}`",
+                    out.display()
+                );
+            }
             Ok(())
         }
         Cmd::Study { what } => crate::study::command(what, registry),

@@ -1,10 +1,10 @@
 //! The simulation clock and the phase of the run.
 
 use bevy_ecs::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which part of the run is going on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Phase {
     /// Compression of the loose start under P_w, walls at rest in x.
     Prepare,
@@ -26,7 +26,7 @@ impl Phase {
 }
 
 /// Step counter, time and strain; read by every system that needs them.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, Serialize, Deserialize)]
 pub struct Clock {
     /// Time step.
     pub dt: f64,

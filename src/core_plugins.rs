@@ -29,6 +29,8 @@ impl SimPlugin for IntegrationPlugin {
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.add_system(StepSet::Drift, drift_system);
         b.add_system(StepSet::Kick, kick_system);
+        b.persist::<crate::store::GrainStore>("grains")?;
+        b.persist::<crate::clock::Clock>("clock")?;
         Ok(())
     }
 }
@@ -41,6 +43,7 @@ impl SimPlugin for BroadPhasePlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.add_system(StepSet::Broad, broad_phase_system);
+        b.persist::<crate::broad_phase::NeighborList>("neighbor_list")?;
         Ok(())
     }
 }
@@ -90,6 +93,7 @@ impl SimPlugin for WallsPlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.add_system(StepSet::WallControl, wall_force_system);
+        b.persist_components::<WallBody, ()>("walls")?;
         Ok(())
     }
 }
@@ -121,6 +125,7 @@ impl SimPlugin for ServoPlugin {
             sigma_samples: 0,
         });
         b.add_system(StepSet::WallControl, servo_system);
+        b.persist::<ServoTarget>("servo")?;
         Ok(())
     }
 }
@@ -129,7 +134,7 @@ impl SimPlugin for ServoPlugin {
 pub struct PressureStepsPlugin(pub Vec<PressureStep>);
 
 /// The pending pressure steps, sorted by strain.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PressureSchedule(pub Vec<PressureStep>);
 
 fn pressure_steps_system(
@@ -159,6 +164,7 @@ impl SimPlugin for PressureStepsPlugin {
         v.sort_by(|a, c| a.at_strain.total_cmp(&c.at_strain));
         b.insert_resource(PressureSchedule(v));
         b.add_system(StepSet::WallControl, pressure_steps_system);
+        b.persist::<PressureSchedule>("pressure_schedule")?;
         Ok(())
     }
 }
@@ -177,6 +183,7 @@ impl<K: ZoneProfile> SimPlugin for ZonePlugin<K> {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.add_system(StepSet::BodyForces, zone_system::<K>);
+        b.persist_components::<ZoneForce, With<K>>(&self.name())?;
         Ok(())
     }
 }
@@ -220,12 +227,15 @@ impl SimPlugin for TimeSeriesPlugin {
         "timeseries".into()
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        let ts = TimeSeries::new(self.0, b.out_dir.as_deref()).map_err(|e| GrainsError::Io {
-            message: format!("cannot create timeseries.csv: {e}"),
-            path: format!("{:?}", b.out_dir),
+        let ts = TimeSeries::open(self.0, b.out_dir.as_deref(), b.resuming).map_err(|e| {
+            GrainsError::Io {
+                message: format!("cannot open timeseries.csv: {e}"),
+                path: format!("{:?}", b.out_dir),
+            }
         })?;
         b.insert_resource(ts);
         b.add_system(StepSet::Observe, timeseries_system);
+        b.persist_with::<TimeSeries>("timeseries", TimeSeries::restore)?;
         Ok(())
     }
 }
@@ -240,6 +250,7 @@ impl SimPlugin for ProfilesPlugin {
         let p = Profiles::new(self.0, self.1, b.out_dir.as_deref());
         b.insert_resource(p);
         b.add_system(StepSet::Observe, profiles_system);
+        b.persist_with::<Profiles>("profiles", Profiles::restore)?;
         Ok(())
     }
 }
@@ -373,6 +384,7 @@ impl SimPlugin for RheologyPlugin {
         );
         b.insert_resource(r);
         b.add_system(StepSet::Observe, crate::observe::rheology::rheology_system);
+        b.persist_with::<crate::observe::Rheology>("rheology", crate::observe::Rheology::restore)?;
         Ok(())
     }
 }
@@ -390,6 +402,10 @@ impl SimPlugin for ShearRateFieldPlugin {
             StepSet::Observe,
             crate::observe::gammadot::shear_rate_field_system,
         );
+        b.persist_with::<crate::observe::ShearRateField>(
+            "shear_rate_field",
+            crate::observe::ShearRateField::restore,
+        )?;
         Ok(())
     }
 }

@@ -57,6 +57,15 @@ pub enum GrainsError {
         /// The watchdog's diagnostic.
         message: String,
     },
+    /// A checkpoint that cannot be resumed: missing, truncated, corrupt, or
+    /// written by another version, for another scenario or thread count,
+    /// or holding other state than the simulation registers (exit status 2).
+    Checkpoint {
+        /// The checkpoint file (or run folder).
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A plugin named by the scenario that this binary does not have.
     UnknownPlugin {
         /// The file.
@@ -116,6 +125,12 @@ impl fmt::Display for GrainsError {
             } => write!(f, "{origin}:{position}: field `{field}`: {message}"),
             GrainsError::Io { message, path } => write!(f, "{path}: {message}"),
             GrainsError::Halted { message } => write!(f, "run stopped: {message}"),
+            GrainsError::Checkpoint { path, message } if path.is_empty() => {
+                write!(f, "checkpoint: {message}")
+            }
+            GrainsError::Checkpoint { path, message } => {
+                write!(f, "{path}: cannot resume: {message}")
+            }
             GrainsError::UnknownPlugin {
                 origin,
                 name,

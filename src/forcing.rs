@@ -10,7 +10,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 
 /// The common part of a zone.
-#[derive(Component, Debug, Clone)]
+#[derive(Component, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ZoneForce {
     /// Name, for outputs.
     pub name: String,

@@ -1,14 +1,22 @@
 //! The run folder: CSV files flushed as they are written, atomic rewrites,
 //! and `meta.json`.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::Path;
 
 /// A CSV file written line by line and flushed after each line, so that a
 /// killed run keeps every row it measured.
+///
+/// In a checkpoint a `CsvFile` is its length in bytes: a checkpoint
+/// restores a value that is not open ([`CsvFile::saved_len`]), and the live
+/// file of the resumed run is cut back to that length with
+/// [`CsvFile::resume_at`], so that the rows written after the checkpoint
+/// are written again exactly once.
 pub struct CsvFile {
-    w: BufWriter<File>,
+    w: Option<BufWriter<File>>,
+    len: u64,
 }
 
 impl CsvFile {
@@ -18,12 +26,106 @@ impl CsvFile {
         writeln!(w, "{comment}")?;
         writeln!(w, "{header}")?;
         w.flush()?;
-        Ok(Self { w })
+        let len = (comment.len() + header.len() + 2) as u64;
+        Ok(Self { w: Some(w), len })
     }
+
+    /// Create the file, or, when `resume` is true, open the existing one
+    /// without changing it (a resumed run cuts it back with
+    /// [`CsvFile::resume_at`]); a missing file is an error then.
+    pub fn create_or_resume(
+        path: &Path,
+        comment: &str,
+        header: &str,
+        resume: bool,
+    ) -> std::io::Result<Self> {
+        if !resume {
+            return Self::create(path, comment, header);
+        }
+        let f = OpenOptions::new().write(true).open(path)?;
+        let len = f.metadata()?.len();
+        Ok(Self {
+            w: Some(BufWriter::new(f)),
+            len,
+        })
+    }
+
     /// Append one line and flush.
     pub fn line(&mut self, s: &str) {
-        let _ = writeln!(self.w, "{s}");
-        let _ = self.w.flush();
+        if let Some(w) = self.w.as_mut() {
+            if writeln!(w, "{s}").is_ok() && w.flush().is_ok() {
+                self.len += s.len() as u64 + 1;
+            }
+        }
+    }
+
+    /// Bytes in the file (as written through this handle).
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// True when the file holds nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The length restored from a checkpoint, when this value was
+    /// deserialised (it is not open then).
+    pub fn saved_len(&self) -> Option<u64> {
+        self.w.is_none().then_some(self.len)
+    }
+
+    /// Cut the open file back to `len` bytes and append from there; an
+    /// error when the file is shorter (it is not the file the checkpoint
+    /// was written with).
+    pub fn resume_at(&mut self, len: u64) -> std::io::Result<()> {
+        let Some(w) = self.w.as_mut() else {
+            return Err(std::io::Error::other("the file is not open"));
+        };
+        w.flush()?;
+        let f = w.get_mut();
+        let have = f.metadata()?.len();
+        if have < len {
+            return Err(std::io::Error::other(format!(
+                "holds {have} bytes, fewer than the {len} the checkpoint recorded"
+            )));
+        }
+        f.set_len(len)?;
+        f.seek(SeekFrom::Start(len))?;
+        self.len = len;
+        Ok(())
+    }
+}
+
+impl Serialize for CsvFile {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u64(self.len)
+    }
+}
+
+impl<'de> Deserialize<'de> for CsvFile {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(Self {
+            w: None,
+            len: u64::deserialize(d)?,
+        })
+    }
+}
+
+/// Carry the open file of a freshly built observable over a value restored
+/// from a checkpoint: the live file is cut back to the restored length.
+/// `name` names the file in the error.
+pub fn resume_file(
+    live: Option<CsvFile>,
+    saved: Option<CsvFile>,
+    name: &str,
+) -> Result<Option<CsvFile>, String> {
+    match (live, saved.and_then(|s| s.saved_len())) {
+        (Some(mut f), Some(len)) => {
+            f.resume_at(len).map_err(|e| format!("{name}: {e}"))?;
+            Ok(Some(f))
+        }
+        (live, _) => Ok(live),
     }
 }
 

@@ -3,12 +3,17 @@
 //! a run holds only what its scenario's plugins add. External crates add
 //! plugins through a [`PluginRegistry`] without touching grains' sources.
 
+use crate::checkpoint::{Persisted, component_fns, resource_fns};
 use crate::error::GrainsError;
 use crate::scenario::Scenario;
 use crate::schedule::StepSet;
+use bevy_ecs::component::Mutable;
 use bevy_ecs::prelude::*;
+use bevy_ecs::query::QueryFilter;
 use bevy_ecs::schedule::ScheduleConfigs;
 use bevy_ecs::system::ScheduleSystem;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use std::path::PathBuf;
 
 /// A feature of a simulation: its resources and systems.
@@ -38,6 +43,11 @@ pub struct SimBuilder<'a> {
     pub scenario: &'a Scenario,
     /// The run folder, if the run writes one.
     pub out_dir: Option<PathBuf>,
+    /// True when the simulation is built to continue from a checkpoint:
+    /// files that a run appends to must be opened as they are, not created
+    /// (see [`crate::output::CsvFile::create_or_resume`]).
+    pub resuming: bool,
+    pub(crate) persisted: &'a mut Vec<Persisted>,
     pub(crate) schedule: &'a mut Schedule,
     pub(crate) systems: &'a mut Vec<SystemInfo>,
     pub(crate) current_plugin: String,
@@ -64,6 +74,71 @@ impl SimBuilder<'_> {
     pub fn insert_resource<R: Resource>(&mut self, r: R) -> &mut Self {
         self.world.insert_resource(r);
         self
+    }
+
+    /// Keep the resource `R` in checkpoints under `key`: it is saved with
+    /// its serde form and, on resume, replaces the value the build inserted.
+    /// Every piece of state that changes as the run goes must be registered
+    /// by the plugin that owns it, or a resumed run diverges. A key already
+    /// registered is an error.
+    pub fn persist<R>(&mut self, key: &str) -> Result<&mut Self, GrainsError>
+    where
+        R: Resource + Component<Mutability = Mutable> + Serialize + DeserializeOwned,
+    {
+        let (save, load) = resource_fns::<R>(None);
+        self.register(key, save, load)
+    }
+
+    /// As [`Self::persist`], but on resume `restore(current, saved)` merges
+    /// the saved value into the one the build inserted: for resources that
+    /// also hold what is not state (open files, the run folder), which the
+    /// serde form skips.
+    pub fn persist_with<R>(
+        &mut self,
+        key: &str,
+        restore: fn(&mut R, R) -> Result<(), String>,
+    ) -> Result<&mut Self, GrainsError>
+    where
+        R: Resource + Component<Mutability = Mutable> + Serialize + DeserializeOwned,
+    {
+        let (save, load) = resource_fns::<R>(Some(restore));
+        self.register(key, save, load)
+    }
+
+    /// Keep the component `C` of every entity matching the filter `F` in
+    /// checkpoints under `key`, in query order (the build spawns the same
+    /// entities in the same order on resume; a different count is an error).
+    pub fn persist_components<C, F>(&mut self, key: &str) -> Result<&mut Self, GrainsError>
+    where
+        C: Component<Mutability = Mutable> + Serialize + DeserializeOwned,
+        F: QueryFilter + 'static,
+    {
+        let (save, load) = component_fns::<C, F>();
+        self.register(key, save, load)
+    }
+
+    fn register(
+        &mut self,
+        key: &str,
+        save: crate::checkpoint::SaveFn,
+        load: crate::checkpoint::LoadFn,
+    ) -> Result<&mut Self, GrainsError> {
+        if let Some(p) = self.persisted.iter().find(|p| p.key == key) {
+            return Err(GrainsError::Checkpoint {
+                path: String::new(),
+                message: format!(
+                    "plugin `{}` registers the checkpoint key `{key}` that plugin `{}` already holds",
+                    self.current_plugin, p.plugin
+                ),
+            });
+        }
+        self.persisted.push(Persisted {
+            key: key.to_string(),
+            plugin: self.current_plugin.clone(),
+            save,
+            load,
+        });
+        Ok(self)
     }
 }
 

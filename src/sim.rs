@@ -3,6 +3,7 @@
 //! measurement.
 
 use crate::broad_phase::NeighborList;
+use crate::checkpoint::{CHECKPOINT_FILE, Checkpoint, Header, Persisted};
 use crate::clock::{Clock, Phase};
 use crate::contact::ContactParams;
 use crate::core_plugins::{Glued, Grain, plugins_for, spawn_walls, spawn_zones};
@@ -14,8 +15,8 @@ use crate::schedule::{StepSet, step_schedule};
 use crate::store::{FREE, GrainInit, GrainStore};
 use crate::walls::{ServoTarget, WallBody};
 use bevy_ecs::prelude::*;
-use serde::Serialize;
-use std::path::PathBuf;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -51,10 +52,11 @@ pub struct Simulation {
     /// Threads of the pool.
     pub threads: usize,
     has_walls: bool,
+    persisted: Vec<Persisted>,
 }
 
 /// Result of the compression phase.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct PrepareReport {
     /// Steps taken.
     pub steps: u64,
@@ -97,8 +99,10 @@ pub struct Meta {
     pub wall_seconds: f64,
     /// Mobile grains × steps / wall seconds.
     pub particle_steps_per_second: f64,
-    /// `running`, `completed` or `interrupted`.
+    /// `running`, `completed`, `interrupted` or `failed`.
     pub status: String,
+    /// Sessions the run took: 1, plus one per `--resume`.
+    pub sessions: u64,
     /// The compression phase.
     pub prepare: Option<PrepareReport>,
     /// Shear strain reached.
@@ -114,12 +118,141 @@ pub struct Meta {
 }
 
 /// Lengths a command line may override.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunOverrides {
     /// Measured shear steps (replaces `run.strain`).
     pub steps: Option<u64>,
     /// Measured shear strain.
     pub strain: Option<f64>,
+}
+
+/// The stage of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Stage {
+    /// Compressing the loose start.
+    #[default]
+    Prepare,
+    /// Shearing before measurement.
+    Warmup,
+    /// Shearing while the observables accumulate.
+    Measure,
+    /// Every phase done.
+    Done,
+}
+
+/// Progress of the compression, kept across calls (and checkpoints).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PrepState {
+    /// Steps taken.
+    pub done: u64,
+    /// Steps taken in the current chunk (one time unit).
+    pub chunk_done: u64,
+    /// Length of the current chunk.
+    pub chunk_len: u64,
+    /// The gap at the end of the previous chunk (NaN before the first).
+    pub last_gap: f64,
+    /// Whether the top wall is still a piston.
+    pub piston: bool,
+    /// Whether the gap became steady.
+    pub converged: bool,
+    /// The gap at the end of the last chunk.
+    pub gap: f64,
+    /// The mean wall stress over the last chunk.
+    pub sigma_mean: f64,
+    /// Whether the compression is over (converged or out of steps).
+    pub finished: bool,
+}
+
+impl Default for PrepState {
+    fn default() -> Self {
+        Self {
+            done: 0,
+            chunk_done: 0,
+            chunk_len: 0,
+            last_gap: f64::NAN,
+            piston: true,
+            converged: false,
+            gap: 0.0,
+            sigma_mean: 0.0,
+            finished: false,
+        }
+    }
+}
+
+impl PrepState {
+    /// The report of the compression so far.
+    pub fn report(&self) -> PrepareReport {
+        PrepareReport {
+            steps: self.done,
+            converged: self.converged,
+            gap: self.gap,
+            sigma_mean: self.sigma_mean,
+        }
+    }
+}
+
+/// Where a run is: its stage, the compression's progress, the shear plan
+/// and what `meta.json` reports over all sessions. A resource, kept in
+/// checkpoints under the key `run`.
+#[derive(Resource, Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    /// The stage.
+    pub stage: Stage,
+    /// The overrides of the first session (the plan of the whole run).
+    pub overrides: RunOverrides,
+    /// Progress of the compression.
+    pub prep: PrepState,
+    /// The compression's report, once it is over.
+    pub prepare: Option<PrepareReport>,
+    /// Planned warm-up steps (fixed when shearing starts).
+    pub warm_steps: u64,
+    /// Planned measured steps (fixed when shearing starts).
+    pub measure_steps: u64,
+    /// Steps done in the current shear stage.
+    pub stage_done: u64,
+    /// Steps done while shearing.
+    pub shear_steps: u64,
+    /// Wall-clock seconds of the run so far (as of the last checkpoint
+    /// while it runs).
+    pub wall_seconds: f64,
+    /// Sessions so far (0 before the first `run`).
+    pub sessions: u64,
+}
+
+/// Whether a checkpoint header fits this grains, scenario and thread count.
+fn check_header(h: &Header, loaded: &LoadedScenario, threads: usize) -> Result<(), String> {
+    if h.grains_version != env!("CARGO_PKG_VERSION") {
+        return Err(format!(
+            "written by grains {}, this is grains {}: a checkpoint is only resumed by the version that wrote it",
+            h.grains_version,
+            env!("CARGO_PKG_VERSION")
+        ));
+    }
+    let ours = loaded.resolved_ron();
+    if ours != h.scenario {
+        let (n, a, b) = ours
+            .lines()
+            .zip(h.scenario.lines())
+            .enumerate()
+            .find(|(_, (a, b))| a != b)
+            .map(|(k, (a, b))| (k + 1, a.trim().to_string(), b.trim().to_string()))
+            .unwrap_or((
+                ours.lines().count().min(h.scenario.lines().count()) + 1,
+                String::new(),
+                String::new(),
+            ));
+        return Err(format!(
+            "written for another scenario than {} (resolved form, line {n}: `{a}` here, `{b}` in the checkpoint)",
+            loaded.origin
+        ));
+    }
+    if threads != h.threads {
+        return Err(format!(
+            "written by a run on {} threads, asked to continue on {threads}: resume with the same --threads (or 0 for the checkpoint's)",
+            h.threads
+        ));
+    }
+    Ok(())
 }
 
 /// Progress of a run, passed to the caller's callback.
@@ -139,7 +272,7 @@ impl Simulation {
     /// The shear cell of a scenario: loose start between the two walls.
     pub fn new(loaded: &LoadedScenario, opts: &SimOptions) -> Result<Self, GrainsError> {
         let p = crate::prepare::shear_cell(&loaded.scenario);
-        Self::assemble(loaded, &p.grains, Some(p.wall_z), opts)
+        Self::assemble(loaded, &p.grains, Some(p.wall_z), opts, false)
     }
 
     /// A periodic box without walls holding the given grains (x period from
@@ -149,7 +282,7 @@ impl Simulation {
         grains: &[GrainInit],
         opts: &SimOptions,
     ) -> Result<Self, GrainsError> {
-        Self::assemble(loaded, grains, None, opts)
+        Self::assemble(loaded, grains, None, opts, false)
     }
 
     /// A shear cell from an already prepared state (every disk, wall grains
@@ -162,7 +295,7 @@ impl Simulation {
         wall_z: [f64; 2],
         opts: &SimOptions,
     ) -> Result<Self, GrainsError> {
-        Self::assemble(loaded, grains, Some(wall_z), opts)
+        Self::assemble(loaded, grains, Some(wall_z), opts, false)
     }
 
     /// Opt-in per-set profiler: timestamp systems around every step set,
@@ -177,6 +310,7 @@ impl Simulation {
         grains: &[GrainInit],
         wall_z: Option<[f64; 2]>,
         opts: &SimOptions,
+        resuming: bool,
     ) -> Result<Self, GrainsError> {
         let s = &loaded.scenario;
         let d = &loaded.derived;
@@ -209,7 +343,19 @@ impl Simulation {
         world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
         world.insert_resource(params);
         world.insert_resource(Clock::new(d.dt));
+        world.insert_resource(RunState::default());
         spawn_zones(&mut world, s);
+        // the run's own progress is kept like any plugin's state
+        let mut persisted = Vec::new();
+        {
+            let (save, load) = crate::checkpoint::resource_fns::<RunState>(None);
+            persisted.push(Persisted {
+                key: "run".into(),
+                plugin: "simulation".into(),
+                save,
+                load,
+            });
+        }
 
         if let Some(dir) = &opts.out_dir {
             std::fs::create_dir_all(dir).map_err(|e| GrainsError::Io {
@@ -248,6 +394,8 @@ impl Simulation {
                 world: &mut world,
                 scenario: s,
                 out_dir: opts.out_dir.clone(),
+                resuming,
+                persisted: &mut persisted,
                 schedule: &mut schedule,
                 systems: &mut systems,
                 current_plugin: p.name(),
@@ -291,6 +439,7 @@ impl Simulation {
             loaded: loaded.clone(),
             threads,
             has_walls: wall_z.is_some(),
+            persisted,
         };
         // compute the forces of the initial state, so the first half kick is right
         sim.initial_forces();
@@ -374,56 +523,79 @@ impl Simulation {
         stop: &AtomicBool,
         progress: &mut dyn FnMut(Progress),
     ) -> PrepareReport {
-        let s = self.loaded.scenario.clone();
+        let mut ps = PrepState::default();
+        while !ps.finished && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
+            self.prepare_advance(&mut ps, u64::MAX, progress);
+        }
+        ps.report()
+    }
+
+    /// Advance the compression by at most `budget` steps (at least one).
+    /// It goes in chunks of one time unit, sampling the wall stress every
+    /// step; at the end of a chunk the piston hands over to the dashpot
+    /// servo once the wall rebounds, and the preparation is over when the
+    /// gap is steady and the wall loaded. A chunk may be split over calls
+    /// (and over a checkpoint) without changing the trajectory.
+    fn prepare_advance(
+        &mut self,
+        ps: &mut PrepState,
+        budget: u64,
+        progress: &mut dyn FnMut(Progress),
+    ) {
         let dt = self.clock().dt;
         let per_unit = ((1.0 / dt).ceil() as u64).max(1);
         let max_steps = self.loaded.derived.prepare_steps_max;
-        let mut done = 0u64;
-        let mut last_gap = f64::NAN;
-        let mut converged = false;
-        let mut piston = true;
-        let mut sigma_mean = 0.0;
-        let mut gap = 0.0;
-        while done < max_steps && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
-            // one time unit, sampling the wall stress every step
-            let chunk = per_unit.min(max_steps - done);
-            {
-                let mut t = self.world.resource_mut::<ServoTarget>();
-                t.sigma_sum = 0.0;
-                t.sigma_samples = 0;
+        if ps.chunk_done == 0 {
+            if ps.done >= max_steps {
+                ps.finished = true;
+                return;
             }
-            self.steps(chunk);
-            done += chunk;
-            let t = self.world.resource::<ServoTarget>();
-            sigma_mean = t.sigma_sum / t.sigma_samples.max(1) as f64;
-            let (b, t) = self.walls().expect("walls");
-            gap = t.z - b.z;
+            ps.chunk_len = per_unit.min(max_steps - ps.done);
+            let mut t = self.world.resource_mut::<ServoTarget>();
+            t.sigma_sum = 0.0;
+            t.sigma_samples = 0;
+        }
+        let n = (ps.chunk_len - ps.chunk_done).min(budget.max(1));
+        self.steps(n);
+        ps.chunk_done += n;
+        ps.done += n;
+        if ps.chunk_done < ps.chunk_len {
             progress(Progress {
                 phase: Phase::Prepare,
-                done,
+                done: ps.done,
                 total: max_steps,
                 strain: 0.0,
             });
-            // the piston brings the wall down fast; when it rebounds off the
-            // jammed packing the dashpot servo takes over and settles the gap
-            let (_, top) = self.walls().expect("walls");
-            if piston && done > per_unit && top.vz >= 0.0 {
-                piston = false;
-                self.set_dashpot_servo();
-            }
-            let steady = (gap - last_gap).abs() / gap < s.run.prepare_tolerance;
-            let loaded = (sigma_mean - s.walls.pressure).abs() < 0.05 * s.walls.pressure;
-            if steady && loaded && !piston {
-                converged = true;
-                break;
-            }
-            last_gap = gap;
+            return;
         }
-        PrepareReport {
-            steps: done,
-            converged,
-            gap,
-            sigma_mean,
+        ps.chunk_done = 0;
+        let t = self.world.resource::<ServoTarget>();
+        ps.sigma_mean = t.sigma_sum / t.sigma_samples.max(1) as f64;
+        let (b, top) = self.walls().expect("walls");
+        ps.gap = top.z - b.z;
+        progress(Progress {
+            phase: Phase::Prepare,
+            done: ps.done,
+            total: max_steps,
+            strain: 0.0,
+        });
+        // the piston brings the wall down fast; when it rebounds off the
+        // jammed packing the dashpot servo takes over and settles the gap
+        if ps.piston && ps.done > per_unit && top.vz >= 0.0 {
+            ps.piston = false;
+            self.set_dashpot_servo();
+        }
+        let s = &self.loaded.scenario;
+        let steady = (ps.gap - ps.last_gap).abs() / ps.gap < s.run.prepare_tolerance;
+        let loaded = (ps.sigma_mean - s.walls.pressure).abs() < 0.05 * s.walls.pressure;
+        if steady && loaded && !ps.piston {
+            ps.converged = true;
+            ps.finished = true;
+            return;
+        }
+        ps.last_gap = ps.gap;
+        if ps.done >= max_steps {
+            ps.finished = true;
         }
     }
 
@@ -496,6 +668,10 @@ impl Simulation {
                 0.0
             },
             status: status.into(),
+            sessions: self
+                .world
+                .get_resource::<RunState>()
+                .map_or(1, |r| r.sessions.max(1)),
             prepare,
             strain: clock.strain,
             neighbor_builds: self.world.resource::<NeighborList>().builds,
@@ -508,16 +684,42 @@ impl Simulation {
         }
     }
 
-    /// Run all phases, writing the run folder as it goes.
+    /// Run all phases, writing the run folder as it goes; continues where
+    /// the run is when the simulation was restored from a checkpoint.
     pub fn run(
         &mut self,
-        out_dir: Option<&std::path::Path>,
+        out_dir: Option<&Path>,
         ov: RunOverrides,
         stop: Arc<AtomicBool>,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Meta, GrainsError> {
+        self.run_until(out_dir, ov, stop, progress, None)
+    }
+
+    /// As [`Self::run`], but also stop as if interrupted once the step
+    /// counter reaches `stop_at_step` (the checkpoint is written then, as on
+    /// Ctrl-C). The run goes prepare → warm-up → measure as a state machine
+    /// ([`RunState`]) that a checkpoint captures at any step. With a run
+    /// folder, a checkpoint is written every `run.checkpoint_every` steps
+    /// (at multiples of it) and when the run is interrupted; the overrides
+    /// are those of the run's first session.
+    pub fn run_until(
+        &mut self,
+        out_dir: Option<&Path>,
+        ov: RunOverrides,
+        stop: Arc<AtomicBool>,
+        progress: &mut dyn FnMut(Progress),
+        stop_at_step: Option<u64>,
+    ) -> Result<Meta, GrainsError> {
         assert!(self.has_walls, "run() needs a shear cell");
         let t0 = Instant::now();
+        let mut rs = self.world.resource::<RunState>().clone();
+        if rs.sessions == 0 {
+            rs.overrides = ov;
+        }
+        rs.sessions += 1;
+        let before = rs.wall_seconds;
+        let wall = move || before + t0.elapsed().as_secs_f64();
         let write_meta = |m: &Meta| -> Result<(), GrainsError> {
             if let Some(d) = out_dir {
                 let p = d.join("meta.json");
@@ -536,40 +738,92 @@ impl Simulation {
                 path: p.display().to_string(),
             })?;
         }
-        write_meta(&self.meta("running", None, 0, 0.0))?;
-        let prep = self.prepare(&stop, progress);
-        write_meta(&self.meta("running", Some(prep.clone()), 0, t0.elapsed().as_secs_f64()))?;
-
-        self.start_shear();
-        let warm = self.steps_for_strain(self.loaded.scenario.run.warmup_strain);
-        let measure = match (ov.steps, ov.strain) {
-            (Some(n), _) => n,
-            (None, Some(s)) => self.steps_for_strain(s),
-            (None, None) => self.steps_for_strain(self.loaded.scenario.run.strain),
-        };
-        let mut shear_steps = 0;
+        self.world.insert_resource(rs.clone());
+        write_meta(&self.meta("running", rs.prepare.clone(), rs.shear_steps, wall()))?;
+        let every = self.loaded.scenario.run.checkpoint_every.max(1);
         let chunk = 500u64;
-        for (phase, total) in [(Phase::Warmup, warm), (Phase::Measure, measure)] {
-            if phase == Phase::Measure {
-                self.start_measure();
+        let mut interrupted = false;
+        loop {
+            if self.halted().is_some() || rs.stage == Stage::Done {
+                break;
             }
-            let mut done = 0;
-            while done < total && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
-                let n = chunk.min(total - done);
-                self.steps(n);
-                done += n;
-                shear_steps += n;
-                progress(Progress {
-                    phase,
-                    done,
-                    total,
-                    strain: self.clock().strain,
-                });
+            let step = self.clock().step;
+            if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
+                interrupted = true;
+                if let Some(d) = out_dir {
+                    rs.wall_seconds = wall();
+                    self.world.insert_resource(rs.clone());
+                    self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
+                }
+                break;
+            }
+            let mut budget = chunk;
+            if out_dir.is_some() {
+                budget = budget.min(every - step % every);
+            }
+            if let Some(s) = stop_at_step {
+                budget = budget.min(s - step);
+            }
+            match rs.stage {
+                Stage::Prepare => {
+                    self.prepare_advance(&mut rs.prep, budget, progress);
+                    if rs.prep.finished && self.halted().is_none() {
+                        rs.prepare = Some(rs.prep.report());
+                        self.world.insert_resource(rs.clone());
+                        write_meta(&self.meta("running", rs.prepare.clone(), 0, wall()))?;
+                        self.start_shear();
+                        let r = &self.loaded.scenario.run;
+                        let (warm, strain) = (r.warmup_strain, r.strain);
+                        rs.warm_steps = self.steps_for_strain(warm);
+                        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
+                            (Some(n), _) => n,
+                            (None, Some(s)) => self.steps_for_strain(s),
+                            (None, None) => self.steps_for_strain(strain),
+                        };
+                        rs.stage = Stage::Warmup;
+                        rs.stage_done = 0;
+                    }
+                }
+                Stage::Warmup | Stage::Measure => {
+                    let (phase, total) = if rs.stage == Stage::Warmup {
+                        (Phase::Warmup, rs.warm_steps)
+                    } else {
+                        (Phase::Measure, rs.measure_steps)
+                    };
+                    if rs.stage_done >= total {
+                        if rs.stage == Stage::Warmup {
+                            self.start_measure();
+                            rs.stage = Stage::Measure;
+                        } else {
+                            rs.stage = Stage::Done;
+                        }
+                        rs.stage_done = 0;
+                        continue;
+                    }
+                    let n = budget.min(total - rs.stage_done);
+                    self.steps(n);
+                    rs.stage_done += n;
+                    rs.shear_steps += n;
+                    progress(Progress {
+                        phase,
+                        done: rs.stage_done,
+                        total,
+                        strain: self.clock().strain,
+                    });
+                }
+                Stage::Done => unreachable!("left the loop above"),
+            }
+            if let Some(d) = out_dir {
+                if self.halted().is_none() && self.clock().step % every == 0 {
+                    rs.wall_seconds = wall();
+                    self.world.insert_resource(rs.clone());
+                    self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
+                }
             }
         }
         let status = if self.halted().is_some() {
             "failed"
-        } else if stop.load(Ordering::Relaxed) {
+        } else if interrupted {
             "interrupted"
         } else {
             "completed"
@@ -589,9 +843,140 @@ impl Simulation {
                 path: "profiles.csv".into(),
             })?;
         }
-        let meta = self.meta(status, Some(prep), shear_steps, t0.elapsed().as_secs_f64());
+        rs.wall_seconds = wall();
+        let prep = rs
+            .prepare
+            .clone()
+            .or_else(|| (rs.prep.done > 0).then(|| rs.prep.report()));
+        self.world.insert_resource(rs.clone());
+        let meta = self.meta(status, prep, rs.shear_steps, rs.wall_seconds);
         write_meta(&meta)?;
         Ok(meta)
+    }
+
+    /// The checkpoint of the current state: every registered value, behind
+    /// a header naming this grains version, the resolved scenario, the
+    /// thread count, the step and the phase.
+    pub fn checkpoint(&mut self) -> Result<Checkpoint, GrainsError> {
+        let clock = self.clock();
+        let header = Header {
+            grains_version: env!("CARGO_PKG_VERSION").into(),
+            scenario: self.loaded.resolved_ron(),
+            origin: self.loaded.origin.clone(),
+            threads: self.threads,
+            step: clock.step,
+            phase: clock.phase.name().into(),
+        };
+        let mut entries = std::collections::BTreeMap::new();
+        for p in &self.persisted {
+            let b = (p.save)(&mut self.world).map_err(|m| GrainsError::Checkpoint {
+                path: String::new(),
+                message: format!("cannot save `{}` (plugin `{}`): {m}", p.key, p.plugin),
+            })?;
+            entries.insert(p.key.clone(), b);
+        }
+        Ok(Checkpoint { header, entries })
+    }
+
+    /// Write the checkpoint of the current state to `path`, atomically
+    /// (see [`Checkpoint::write`]); returns its size in bytes.
+    pub fn write_checkpoint(&mut self, path: &Path) -> Result<u64, GrainsError> {
+        self.checkpoint()?.write(path)
+    }
+
+    /// The checkpoint keys this simulation registers, in registration order.
+    pub fn checkpoint_keys(&self) -> Vec<String> {
+        self.persisted.iter().map(|p| p.key.clone()).collect()
+    }
+
+    /// Restore the state of a checkpoint into this simulation, which must
+    /// have been built from the same scenario with the same thread count.
+    /// Every registered key must be in the checkpoint and every key of the
+    /// checkpoint registered. On an error the simulation may be partly
+    /// restored and should be dropped.
+    pub fn restore(&mut self, ck: &Checkpoint) -> Result<(), GrainsError> {
+        check_header(&ck.header, &self.loaded, self.threads).map_err(|message| {
+            GrainsError::Checkpoint {
+                path: String::new(),
+                message,
+            }
+        })?;
+        let err = |message: String| GrainsError::Checkpoint {
+            path: String::new(),
+            message,
+        };
+        for p in &self.persisted {
+            if !ck.entries.contains_key(&p.key) {
+                return Err(err(format!(
+                    "the checkpoint has no `{}`, which plugin `{}` registers (was it written without that plugin?)",
+                    p.key, p.plugin
+                )));
+            }
+        }
+        for k in ck.entries.keys() {
+            if !self.persisted.iter().any(|p| &p.key == k) {
+                return Err(err(format!(
+                    "the checkpoint holds `{k}`, which no plugin of this simulation registers (was it written with a plugin this binary lacks?)"
+                )));
+            }
+        }
+        for p in &self.persisted {
+            (p.load)(&mut self.world, &ck.entries[&p.key]).map_err(|m| {
+                err(format!(
+                    "cannot restore `{}` (plugin `{}`): {m}",
+                    p.key, p.plugin
+                ))
+            })?;
+        }
+        Ok(())
+    }
+
+    /// A shear cell continued from the checkpoint file at `path`: built
+    /// from `loaded` (which must be the scenario the checkpoint was written
+    /// for) in resume mode — appended outputs in `opts.out_dir` are opened,
+    /// not created, and cut back to their length at the checkpoint — then
+    /// restored. `opts.threads = 0` takes the checkpoint's thread count;
+    /// another count is refused. Continue it with [`Self::run`].
+    pub fn resume(
+        loaded: &LoadedScenario,
+        path: &Path,
+        opts: &SimOptions,
+    ) -> Result<Self, GrainsError> {
+        let ck = Checkpoint::read(path)?;
+        Self::resume_from(loaded, &ck, opts).map_err(|e| match e {
+            GrainsError::Checkpoint { path: p, message } if p.is_empty() => {
+                GrainsError::Checkpoint {
+                    path: path.display().to_string(),
+                    message,
+                }
+            }
+            e => e,
+        })
+    }
+
+    /// As [`Self::resume`], from a checkpoint in memory.
+    pub fn resume_from(
+        loaded: &LoadedScenario,
+        ck: &Checkpoint,
+        opts: &SimOptions,
+    ) -> Result<Self, GrainsError> {
+        let threads = if opts.threads == 0 {
+            ck.header.threads
+        } else {
+            opts.threads
+        };
+        check_header(&ck.header, loaded, threads).map_err(|message| GrainsError::Checkpoint {
+            path: String::new(),
+            message,
+        })?;
+        let opts = SimOptions {
+            threads,
+            ..opts.clone()
+        };
+        let p = crate::prepare::shear_cell(&loaded.scenario);
+        let mut sim = Self::assemble(loaded, &p.grains, Some(p.wall_z), &opts, true)?;
+        sim.restore(ck)?;
+        Ok(sim)
     }
 
     /// The time series, if the scenario asked for it.

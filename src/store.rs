@@ -32,7 +32,7 @@ pub struct GrainInit {
 /// Structure-of-arrays state of every disk, mobile and glued. Slots are
 /// re-ordered spatially at neighbour-list rebuilds; `id[slot]` and
 /// `slot_of[id]` map between slots and the stable ids that grain entities carry.
-#[derive(Resource, Default, Debug, Clone)]
+#[derive(Resource, Default, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct GrainStore {
     /// Period along x.
     pub width: f64,

@@ -19,7 +19,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 
 /// A rigid wall (one entity per wall).
-#[derive(Component, Debug, Clone)]
+#[derive(Component, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct WallBody {
     /// True for the bottom wall, false for the top one.
     pub bottom: bool,
@@ -46,7 +46,7 @@ pub struct WallBody {
 pub struct Servo;
 
 /// How the servo moves the top wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum ServoMode {
     /// Newtonian piston of this total mass, loaded by P_w · width.
     Piston {
@@ -61,7 +61,7 @@ pub enum ServoMode {
 }
 
 /// Target and mode of the pressure servo.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ServoTarget {
     /// The imposed normal stress P_w now.
     pub pressure: f64,

@@ -13,10 +13,10 @@ use crate::plugin::{SimBuilder, SimPlugin};
 use crate::schedule::StepSet;
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a run was stopped.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Diagnostic {
     /// Step at which the limit was found crossed.
     pub step: u64,
@@ -33,7 +33,7 @@ pub struct Diagnostic {
 }
 
 /// Limits and state of the watchdog.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, Serialize, Deserialize)]
 pub struct Watchdog {
     /// Check interval in steps.
     pub every: u64,
@@ -141,6 +141,7 @@ impl SimPlugin for WatchdogPlugin {
             max_energy_closure: w.max_energy_closure,
             tripped: None,
         });
+        b.persist::<Watchdog>("watchdog")?;
         b.add_system(StepSet::Observe, watchdog_system);
         Ok(())
     }

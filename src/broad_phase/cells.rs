@@ -4,7 +4,7 @@ use glam::DVec2;
 
 /// Grains binned into square-ish cells; `start[c]..start[c+1]` are the
 /// slots of cell `c` once the store is sorted by cell.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CellGrid {
     /// Cells along x (periodic).
     pub nx: usize,

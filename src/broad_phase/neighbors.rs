@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 
 /// A candidate pair `i < j` and its dashpot coefficient `c = 2ζ√(k_n m_eff)`.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pair {
     /// First slot (the row).
     pub i: u32,
@@ -20,7 +20,7 @@ pub struct Pair {
 }
 
 /// What the contact kernel computed for one pair this step.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairForce {
     /// Force on `i` (the force on `j` is its opposite).
     pub f: DVec2,
@@ -44,7 +44,7 @@ struct Carry {
 }
 
 /// The neighbour list and everything aligned with it.
-#[derive(Resource, Debug, Default)]
+#[derive(Resource, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// Skin in d.
     pub skin: f64,

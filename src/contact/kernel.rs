@@ -32,7 +32,7 @@ fn perp(n: DVec2) -> DVec2 {
 /// normal and tangential springs, energy dissipated by the normal force
 /// (dashpot, and the spring energy lost when the no-tension cut applies),
 /// and energy dissipated by Coulomb sliding.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactEnergy {
     /// Σ ½ k_n δ² + ½ k_t |s|² over contacts, after this step.
     pub elastic: f64,
@@ -453,7 +453,7 @@ pub fn contact_system<const FRICTION: bool>(
 }
 
 /// The step's contact energy terms, written by [`contact_energy_system`].
-#[derive(Resource, Debug, Clone, Copy, Default)]
+#[derive(Resource, Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct StepContactEnergy(pub ContactEnergy);
 
 /// System of the `Contacts` set that also accounts the contact energy

@@ -11,7 +11,7 @@
 //! the block length doubles. The block length is reported with every output.
 
 /// Running sums of raw channels, per block and in total.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Blocks {
     /// Number of raw channels.
     pub channels: usize,

@@ -21,10 +21,10 @@ use crate::schedule::StepSet;
 use crate::store::GrainStore;
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Cumulative energy terms since the start of the run.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
 pub struct EnergyTotals {
     /// Step.
     pub step: u64,
@@ -66,7 +66,7 @@ impl EnergyTotals {
 }
 
 /// The energy-budget observable.
-#[derive(Resource)]
+#[derive(Resource, Serialize, Deserialize)]
 pub struct EnergyBudget {
     /// Row interval in steps.
     pub every: u64,
@@ -89,6 +89,15 @@ impl EnergyBudget {
             Some(r) if r.step >= a.step => r.closure(&a),
             _ => f64::NAN,
         }
+    }
+
+    /// Checkpoint restore: the saved totals and rows, and the open
+    /// `energy.csv` cut back to the length it had at the checkpoint.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        let live = cur.file.take();
+        *cur = saved;
+        cur.file = crate::output::resume_file(live, cur.file.take(), "energy.csv")?;
+        Ok(())
     }
 
     /// Evaluate the kinetic energy now and record a row (the run calls this
@@ -174,13 +183,14 @@ impl SimPlugin for EnergyBudgetPlugin {
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         let file = match b.out_dir.as_deref() {
             Some(d) => Some(
-                CsvFile::create(
+                CsvFile::create_or_resume(
                     &d.join("energy.csv"),
                     "# cumulative since t = 0; residual and closure over the window since shearing began; units P*d^2",
                     "step,time,phase,w_walls,w_body,kinetic,elastic,d_normal,d_slip,residual,closure",
+                    b.resuming,
                 )
                 .map_err(|e| GrainsError::Io {
-                    message: format!("cannot create energy.csv: {e}"),
+                    message: format!("cannot open energy.csv: {e}"),
                     path: d.display().to_string(),
                 })?,
             ),
@@ -194,6 +204,8 @@ impl SimPlugin for EnergyBudgetPlugin {
             rows: Vec::new(),
             file,
         });
+        b.persist::<StepContactEnergy>("step_contact_energy")?;
+        b.persist_with::<EnergyBudget>("energy_budget", EnergyBudget::restore)?;
         b.add_system(StepSet::Observe, energy_system);
         Ok(())
     }

@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use std::path::PathBuf;
 
 /// A reusable cell list over all grains, periodic in x.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CellList {
     /// Cells along x.
     pub nx: usize,
@@ -155,7 +155,7 @@ pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, 
 }
 
 /// The Γ̇ observable.
-#[derive(Resource, Debug)]
+#[derive(Resource, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ShearRateField {
     /// Settings.
     pub spec: ShearRateFieldSpec,
@@ -182,6 +182,7 @@ pub struct ShearRateField {
     pub width: f64,
     row_sum: Vec<f64>,
     row_n: Vec<u32>,
+    #[serde(skip)]
     path: Option<PathBuf>,
 }
 
@@ -204,6 +205,15 @@ impl ShearRateField {
             row_n: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
         }
+    }
+
+    /// Checkpoint restore: the saved samples, written to this run's folder.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        // the value replaced has no folder, so dropping it writes nothing
+        let path = cur.path.take();
+        *cur = saved;
+        cur.path = path;
+        Ok(())
     }
 
     /// Compute Γ̇ at every grain (into `field`) without recording a sample.

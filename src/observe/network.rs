@@ -23,7 +23,7 @@ use crate::store::{FREE, GrainStore};
 use glam::DVec2;
 
 /// Reusable per-slot and per-pair buffers of the network analysis.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Network {
     /// Contacts of each slot (all contacts).
     pub contacts: Vec<u32>,

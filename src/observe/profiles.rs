@@ -18,7 +18,7 @@ pub fn disk_area_below(r: f64, t: f64) -> f64 {
 }
 
 /// The profile observable.
-#[derive(Resource, Debug)]
+#[derive(Resource, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Profiles {
     /// Sampling interval in steps.
     pub every: u64,
@@ -38,6 +38,7 @@ pub struct Profiles {
     pub samples: u64,
     /// Width of the cell (for φ).
     pub width: f64,
+    #[serde(skip)]
     path: Option<PathBuf>,
 }
 
@@ -56,6 +57,14 @@ impl Profiles {
             width: 0.0,
             path: dir.map(|d| d.join("profiles.csv")),
         }
+    }
+
+    /// Checkpoint restore: the saved sums, written to this run's folder.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        let path = cur.path.take();
+        *cur = saved;
+        cur.path = path;
+        Ok(())
     }
 
     /// Bin centres relative to the cell centre.

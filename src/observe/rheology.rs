@@ -125,7 +125,7 @@ pub fn read_mu_c(path: &str) -> Result<f64, String> {
 }
 
 /// The rheology observable.
-#[derive(Resource, Debug)]
+#[derive(Resource, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Rheology {
     /// Settings.
     pub spec: RheologySpec,
@@ -147,6 +147,7 @@ pub struct Rheology {
     pub blocks: Blocks,
     /// Contact network buffers.
     pub network: Network,
+    #[serde(skip)]
     path: Option<PathBuf>,
 }
 
@@ -214,6 +215,15 @@ impl Rheology {
             network: Network::default(),
             path: out.map(|d| d.to_path_buf()),
         }
+    }
+
+    /// Checkpoint restore: the saved blocks, written to this run's folder.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        // the value replaced has no folder, so dropping it writes nothing
+        let path = cur.path.take();
+        *cur = saved;
+        cur.path = path;
+        Ok(())
     }
 
     fn setup(&mut self, st: &GrainStore, half: Option<f64>) {

@@ -9,7 +9,7 @@ use crate::walls::{ServoTarget, WallBody, wall_normal_stress, wall_shear_stress}
 use bevy_ecs::prelude::*;
 
 /// One sample of the time series.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct TimeRow {
     /// Step.
     pub step: u64,
@@ -42,7 +42,7 @@ pub struct TimeRow {
 }
 
 /// The time-series observable.
-#[derive(Resource)]
+#[derive(Resource, serde::Serialize, serde::Deserialize)]
 pub struct TimeSeries {
     /// Sampling interval in steps.
     pub every: u64,
@@ -58,8 +58,19 @@ const UNITS: &str =
 impl TimeSeries {
     /// A time series sampled every `every` steps, written to `timeseries.csv` in `dir`.
     pub fn new(every: u64, dir: Option<&std::path::Path>) -> std::io::Result<Self> {
+        Self::open(every, dir, false)
+    }
+
+    /// As [`Self::new`]; with `resume`, the existing `timeseries.csv` is
+    /// opened as it is (a resumed run cuts it back in [`Self::restore`]).
+    pub fn open(every: u64, dir: Option<&std::path::Path>, resume: bool) -> std::io::Result<Self> {
         let file = match dir {
-            Some(d) => Some(CsvFile::create(&d.join("timeseries.csv"), UNITS, HEADER)?),
+            Some(d) => Some(CsvFile::create_or_resume(
+                &d.join("timeseries.csv"),
+                UNITS,
+                HEADER,
+                resume,
+            )?),
             None => None,
         };
         Ok(Self {
@@ -67,6 +78,15 @@ impl TimeSeries {
             rows: Vec::new(),
             file,
         })
+    }
+
+    /// Checkpoint restore: the saved rows, and the open file cut back to the
+    /// length it had at the checkpoint.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        let live = cur.file.take();
+        *cur = saved;
+        cur.file = crate::output::resume_file(live, cur.file.take(), "timeseries.csv")?;
+        Ok(())
     }
 
     /// Rows of one phase.

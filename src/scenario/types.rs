@@ -233,6 +233,11 @@ pub struct RunSpec {
     pub warmup_strain: f64,
     /// Shear strain measured after the warm-up.
     pub strain: f64,
+    /// Write a checkpoint into the run folder every this many steps (at
+    /// multiples of it), from which `grains run --resume DIR` continues; the
+    /// default is a few minutes of a 2000-grain cell. A run also writes one
+    /// when interrupted.
+    pub checkpoint_every: u64,
 }
 
 impl Default for RunSpec {
@@ -242,6 +247,7 @@ impl Default for RunSpec {
             prepare_tolerance: 1.0e-3,
             warmup_strain: 0.3,
             strain: 1.0,
+            checkpoint_every: 1_000_000,
         }
     }
 }

@@ -175,6 +175,12 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     c.positive("run.prepare_tolerance", r.prepare_tolerance)?;
     c.non_negative("run.warmup_strain", r.warmup_strain)?;
     c.non_negative("run.strain", r.strain)?;
+    if r.checkpoint_every == 0 {
+        return Err(c.err(
+            "run.checkpoint_every",
+            "must be at least 1 (steps between checkpoints)",
+        ));
+    }
 
     let area = g.count as f64 * PI * mean_d2 / 4.0;
     let gap_estimate = area / (0.82 * cell.width) + d_max;
