@@ -3,13 +3,15 @@
 //! added without touching grains' sources: a `SimPlugin` whose `build` adds
 //! one system to the `WallControl` set, registered under a name that
 //! scenarios use in `plugins: [(name: "pressure_oscillation", params: (...))]`.
+//! Its state (the base pressure) takes part in checkpoints through
+//! `SimBuilder::persist`, so `grains run --resume` continues it exactly.
 
 use bevy_ecs::prelude::*;
 use grains::clock::{Clock, Phase};
 use grains::schedule::StepSet;
 use grains::walls::ServoTarget;
 use grains::{GrainsError, PluginRegistry, SimBuilder, SimPlugin};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// The plugin's parameters, as written in a scenario.
 #[derive(Debug, Clone, Copy, Deserialize, Resource)]
@@ -21,9 +23,14 @@ pub struct PressureOscillation {
     pub period: f64,
 }
 
-/// The base pressure P_0, read when shearing starts.
-#[derive(Debug, Clone, Copy, Resource)]
+/// The base pressure P_0, read when shearing starts. It is state: a run
+/// resumed after shearing started must not read P_0 again from the
+/// oscillating target, so it goes into checkpoints (key [`BASE_PRESSURE_KEY`]).
+#[derive(Debug, Clone, Copy, Resource, Serialize, Deserialize)]
 struct BasePressure(Option<f64>);
+
+/// The checkpoint key of the base pressure.
+pub const BASE_PRESSURE_KEY: &str = "pressure_oscillation.base";
 
 fn oscillate(
     p: Res<PressureOscillation>,
@@ -46,6 +53,7 @@ impl SimPlugin for PressureOscillation {
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.insert_resource(*self);
         b.insert_resource(BasePressure(None));
+        b.persist::<BasePressure>(BASE_PRESSURE_KEY)?;
         b.add_system(StepSet::WallControl, oscillate);
         Ok(())
     }
