@@ -19,7 +19,7 @@ const SCENARIO: &str = r#"(
     name: "ckpt_small",
     seed: 5,
     grains: (count: 120),
-    cell: (width: 10.0),
+    cell: (width: 10.0), contact: (stiffness: 2e3),
     walls: (speed: 1.0, pressure_steps: [(at_strain: 0.2, pressure: 1.2)]),
     run: (warmup_strain: 0.3, strain: 0.6, checkpoint_every: 7000),
     forcing: [BufferLayers(amplitude: 0.3, thickness: 3.0, sigma: 1.0)],
@@ -110,17 +110,27 @@ fn bits1(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
+fn same<T: PartialEq>(a: &[T], b: &[T], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+    assert_eq!(differ, 0, "{what} differ at {differ} of {} slots", a.len());
+}
+
 /// The grain store's arrays, bit for bit.
 fn assert_same_store(a: &Simulation, b: &Simulation) {
     let (x, y) = (a.store(), b.store());
-    assert_eq!(x.id, y.id, "slot order");
-    assert_eq!(bits(&x.pos), bits(&y.pos), "positions");
-    assert_eq!(bits(&x.vel), bits(&y.vel), "velocities");
-    assert_eq!(bits(&x.vel_pred), bits(&y.vel_pred), "predicted velocities");
-    assert_eq!(bits(&x.force), bits(&y.force), "forces");
-    assert_eq!(bits1(&x.angle), bits1(&y.angle), "angles");
-    assert_eq!(bits1(&x.omega), bits1(&y.omega), "angular velocities");
-    assert_eq!(bits1(&x.torque), bits1(&y.torque), "torques");
+    same(&x.id, &y.id, "slot order");
+    same(&bits(&x.pos), &bits(&y.pos), "positions");
+    same(&bits(&x.vel), &bits(&y.vel), "velocities");
+    same(
+        &bits(&x.vel_pred),
+        &bits(&y.vel_pred),
+        "predicted velocities",
+    );
+    same(&bits(&x.force), &bits(&y.force), "forces");
+    same(&bits1(&x.angle), &bits1(&y.angle), "angles");
+    same(&bits1(&x.omega), &bits1(&y.omega), "angular velocities");
+    same(&bits1(&x.torque), &bits1(&y.torque), "torques");
 }
 
 /// Every registered state but the run's bookkeeping, byte for byte in its
@@ -228,8 +238,8 @@ fn restart_without_the_contact_history_diverges() {
     for s in [&mut a, &mut b, &mut c] {
         s.steps(500);
     }
-    assert_eq!(bits(&a.store().pos), bits(&b.store().pos));
-    assert_ne!(bits(&a.store().pos), bits(&c.store().pos));
+    same(&bits(&a.store().pos), &bits(&b.store().pos), "positions");
+    assert!(bits(&a.store().pos) != bits(&c.store().pos));
 }
 
 fn grains_bin() -> Command {
@@ -257,7 +267,7 @@ fn sigterm_then_resume_matches_an_uninterrupted_run() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    // the first periodic checkpoint (step 7000 of ~45 000) shows the run
+    // the first periodic checkpoint (step 7000 of ~34 000) shows the run
     // is under way with its signal handler installed
     let ck = db.join(CHECKPOINT_FILE);
     while !ck.exists() {
