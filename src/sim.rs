@@ -53,6 +53,7 @@ pub struct Simulation {
     pub threads: usize,
     has_walls: bool,
     persisted: Vec<Persisted>,
+    last_checkpoint: Option<CheckpointInfo>,
 }
 
 /// Result of the compression phase.
@@ -113,8 +114,21 @@ pub struct Meta {
     pub energy_closure: Option<f64>,
     /// Why the watchdog stopped the run (status `failed`).
     pub failure: Option<crate::watchdog::Diagnostic>,
+    /// The last checkpoint this session wrote.
+    pub last_checkpoint: Option<CheckpointInfo>,
     /// The scheduled systems.
     pub systems: Vec<SystemInfo>,
+}
+
+/// A checkpoint written by a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CheckpointInfo {
+    /// The step it holds.
+    pub step: u64,
+    /// Its size in bytes.
+    pub bytes: u64,
+    /// Seconds to collect, encode and write it (fsync included).
+    pub seconds: f64,
 }
 
 /// Lengths a command line may override.
@@ -440,6 +454,7 @@ impl Simulation {
             threads,
             has_walls: wall_z.is_some(),
             persisted,
+            last_checkpoint: None,
         };
         // compute the forces of the initial state, so the first half kick is right
         sim.initial_forces();
@@ -680,6 +695,7 @@ impl Simulation {
                 .get_resource::<crate::observe::energy::EnergyBudget>()
                 .map(|e| e.closure_since_shear()),
             failure: self.halted().cloned(),
+            last_checkpoint: self.last_checkpoint,
             systems: self.systems.clone(),
         }
     }
@@ -881,7 +897,14 @@ impl Simulation {
     /// Write the checkpoint of the current state to `path`, atomically
     /// (see [`Checkpoint::write`]); returns its size in bytes.
     pub fn write_checkpoint(&mut self, path: &Path) -> Result<u64, GrainsError> {
-        self.checkpoint()?.write(path)
+        let t = Instant::now();
+        let bytes = self.checkpoint()?.write(path)?;
+        self.last_checkpoint = Some(CheckpointInfo {
+            step: self.clock().step,
+            bytes,
+            seconds: t.elapsed().as_secs_f64(),
+        });
+        Ok(bytes)
     }
 
     /// The checkpoint keys this simulation registers, in registration order.

@@ -80,6 +80,7 @@ fn meta_core(dir: &Path) -> serde_json::Value {
         "particle_steps_per_second",
         "sessions",
         "origin",
+        "last_checkpoint",
     ] {
         assert!(o.remove(k).is_some(), "meta.json lacks {k}");
     }
@@ -246,8 +247,29 @@ fn grains_bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_grains"))
 }
 
+/// Wait until the run in `dir` has written its first checkpoint and a
+/// `timeseries.csv` row after it (no timing: file events only).
+fn past_first_checkpoint(child: &mut std::process::Child, dir: &Path) {
+    let (ck, ts) = (dir.join(CHECKPOINT_FILE), dir.join("timeseries.csv"));
+    let alive = |c: &mut std::process::Child| {
+        assert!(
+            c.try_wait().unwrap().is_none(),
+            "the run ended before its first checkpoint"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    };
+    while !ck.exists() {
+        alive(child);
+    }
+    let len = |p: &Path| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+    let seen = len(&ts);
+    while len(&ts) <= seen {
+        alive(child);
+    }
+}
+
 #[test]
-fn sigterm_then_resume_matches_an_uninterrupted_run() {
+fn sigterm_or_sigkill_then_resume_matches_an_uninterrupted_run() {
     let base = fresh_dir("process");
     let scen = base.join("ckpt_small.ron");
     std::fs::write(&scen, SCENARIO).unwrap();
@@ -268,15 +290,10 @@ fn sigterm_then_resume_matches_an_uninterrupted_run() {
         .spawn()
         .unwrap();
     // the first periodic checkpoint (step 7000 of ~34 000) shows the run
-    // is under way with its signal handler installed
+    // is under way with its signal handler installed; a row written after
+    // it, that the run is past it
     let ck = db.join(CHECKPOINT_FILE);
-    while !ck.exists() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before its first checkpoint"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
+    past_first_checkpoint(&mut child, &db);
     let k = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
@@ -302,6 +319,28 @@ fn sigterm_then_resume_matches_an_uninterrupted_run() {
     assert!(meta.contains("\"status\": \"completed\""), "{meta}");
     assert!(meta.contains("\"sessions\": 2"), "{meta}");
     assert_same_outputs(&da, &db);
+
+    // a crash (SIGKILL) after a checkpoint: the appended files hold rows
+    // past it, which the resumed run cuts off and writes again
+    let dc = base.join("killed");
+    let mut child = grains_bin()
+        .args(["run", scen.to_str().unwrap(), "--out", dc.to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    past_first_checkpoint(&mut child, &dc);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let st = grains_bin()
+        .args(["run", "--resume", dc.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert_same_outputs(&da, &dc);
 }
 
 /// A short run folder with a checkpoint in it.
