@@ -65,6 +65,8 @@ pub struct Checkpoint {
 pub(crate) type SaveFn = Box<dyn Fn(&mut World) -> Result<Vec<u8>, String> + Send + Sync>;
 /// Restore one registered value into the world.
 pub(crate) type LoadFn = Box<dyn Fn(&mut World, &[u8]) -> Result<(), String> + Send + Sync>;
+/// Check that bytes decode as the registered type, without applying them.
+pub(crate) type CheckFn = fn(&[u8]) -> Result<(), String>;
 
 /// One value registered for checkpoints.
 pub(crate) struct Persisted {
@@ -72,14 +74,28 @@ pub(crate) struct Persisted {
     pub plugin: String,
     pub save: SaveFn,
     pub load: LoadFn,
+    pub check: CheckFn,
+}
+
+/// The [`CheckFn`] of a type.
+pub(crate) fn check_fn<T: DeserializeOwned>() -> CheckFn {
+    |b| decode::<T>(b).map(|_| ())
 }
 
 fn encode<T: Serialize>(v: &T) -> Result<Vec<u8>, String> {
     postcard::to_stdvec(v).map_err(|e| e.to_string())
 }
 
+/// Decode a whole value: bytes left over mean the bytes are not this type.
 fn decode<T: DeserializeOwned>(b: &[u8]) -> Result<T, String> {
-    postcard::from_bytes(b).map_err(|e| e.to_string())
+    let (v, rest) = postcard::take_from_bytes(b).map_err(|e| e.to_string())?;
+    if !rest.is_empty() {
+        return Err(format!(
+            "{} bytes left over after the value: not the registered type",
+            rest.len()
+        ));
+    }
+    Ok(v)
 }
 
 /// Save and restore functions of a resource; `restore` receives the value

@@ -3,7 +3,7 @@
 //! a run holds only what its scenario's plugins add. External crates add
 //! plugins through a [`PluginRegistry`] without touching grains' sources.
 
-use crate::checkpoint::{Persisted, component_fns, resource_fns};
+use crate::checkpoint::{Persisted, check_fn, component_fns, resource_fns};
 use crate::error::GrainsError;
 use crate::scenario::Scenario;
 use crate::schedule::StepSet;
@@ -86,7 +86,7 @@ impl SimBuilder<'_> {
         R: Resource + Component<Mutability = Mutable> + Serialize + DeserializeOwned,
     {
         let (save, load) = resource_fns::<R>(None);
-        self.register(key, save, load)
+        self.register(key, save, load, check_fn::<R>())
     }
 
     /// As [`Self::persist`], but on resume `restore(current, saved)` merges
@@ -102,7 +102,7 @@ impl SimBuilder<'_> {
         R: Resource + Component<Mutability = Mutable> + Serialize + DeserializeOwned,
     {
         let (save, load) = resource_fns::<R>(Some(restore));
-        self.register(key, save, load)
+        self.register(key, save, load, check_fn::<R>())
     }
 
     /// Keep the component `C` of every entity matching the filter `F` in
@@ -114,7 +114,7 @@ impl SimBuilder<'_> {
         F: QueryFilter + 'static,
     {
         let (save, load) = component_fns::<C, F>();
-        self.register(key, save, load)
+        self.register(key, save, load, check_fn::<Vec<C>>())
     }
 
     fn register(
@@ -122,6 +122,7 @@ impl SimBuilder<'_> {
         key: &str,
         save: crate::checkpoint::SaveFn,
         load: crate::checkpoint::LoadFn,
+        check: crate::checkpoint::CheckFn,
     ) -> Result<&mut Self, GrainsError> {
         if let Some(p) = self.persisted.iter().find(|p| p.key == key) {
             return Err(GrainsError::Checkpoint {
@@ -137,6 +138,7 @@ impl SimBuilder<'_> {
             plugin: self.current_plugin.clone(),
             save,
             load,
+            check,
         });
         Ok(self)
     }

@@ -368,6 +368,7 @@ impl Simulation {
                 plugin: "simulation".into(),
                 save,
                 load,
+                check: crate::checkpoint::check_fn::<RunState>(),
             });
         }
 
@@ -915,8 +916,10 @@ impl Simulation {
     /// Restore the state of a checkpoint into this simulation, which must
     /// have been built from the same scenario with the same thread count.
     /// Every registered key must be in the checkpoint and every key of the
-    /// checkpoint registered. On an error the simulation may be partly
-    /// restored and should be dropped.
+    /// checkpoint registered, and every value decode as its type (checked
+    /// before anything is applied). An error while applying (an appended
+    /// output shorter than recorded) leaves the simulation partly restored:
+    /// drop it.
     pub fn restore(&mut self, ck: &Checkpoint) -> Result<(), GrainsError> {
         check_header(&ck.header, &self.loaded, self.threads).map_err(|message| {
             GrainsError::Checkpoint {
@@ -942,6 +945,15 @@ impl Simulation {
                     "the checkpoint holds `{k}`, which no plugin of this simulation registers (was it written with a plugin this binary lacks?)"
                 )));
             }
+        }
+        // decode everything before applying anything
+        for p in &self.persisted {
+            (p.check)(&ck.entries[&p.key]).map_err(|m| {
+                err(format!(
+                    "cannot restore `{}` (plugin `{}`): {m}",
+                    p.key, p.plugin
+                ))
+            })?;
         }
         for p in &self.persisted {
             (p.load)(&mut self.world, &ck.entries[&p.key]).map_err(|m| {

@@ -457,6 +457,13 @@ fn bad_checkpoints_are_refused_with_clear_errors() {
     c.entries.insert("clock".into(), vec![1]);
     let m = refusal(Simulation::resume_from(&l, &c, &opts(&d)));
     assert!(m.contains("cannot restore `clock`"), "{m}");
+    let mut c = ck.clone();
+    c.entries.get_mut("walls").unwrap().push(0);
+    let m = refusal(Simulation::resume_from(&l, &c, &opts(&d)));
+    assert!(
+        m.contains("cannot restore `walls`") && m.contains("left over"),
+        "{m}"
+    );
     // an appended output shorter than the checkpoint recorded
     std::fs::write(d.join("timeseries.csv"), "").unwrap();
     let e = Simulation::resume(&l, &path, &opts(&d)).err().unwrap();
