@@ -65,6 +65,9 @@ pub struct Checkpoint {
 pub(crate) type SaveFn = Box<dyn Fn(&mut World) -> Result<Vec<u8>, String> + Send + Sync>;
 /// Restore one registered value into the world.
 pub(crate) type LoadFn = Box<dyn Fn(&mut World, &[u8]) -> Result<(), String> + Send + Sync>;
+/// Merge a saved value into the one a resumed build inserted (see
+/// [`crate::SimBuilder::persist_with`]).
+pub type RestoreFn<R> = fn(&mut R, R) -> Result<(), String>;
 /// Check that bytes decode as the registered type, without applying them.
 pub(crate) type CheckFn = fn(&[u8]) -> Result<(), String>;
 
@@ -100,9 +103,7 @@ fn decode<T: DeserializeOwned>(b: &[u8]) -> Result<T, String> {
 
 /// Save and restore functions of a resource; `restore` receives the value
 /// in the world (as the resumed simulation built it) and the saved one.
-pub(crate) fn resource_fns<R>(
-    restore: Option<fn(&mut R, R) -> Result<(), String>>,
-) -> (SaveFn, LoadFn)
+pub(crate) fn resource_fns<R>(restore: Option<RestoreFn<R>>) -> (SaveFn, LoadFn)
 where
     R: Resource + Component<Mutability = Mutable> + Serialize + DeserializeOwned,
 {

@@ -52,10 +52,11 @@ impl CsvFile {
 
     /// Append one line and flush.
     pub fn line(&mut self, s: &str) {
-        if let Some(w) = self.w.as_mut() {
-            if writeln!(w, "{s}").is_ok() && w.flush().is_ok() {
-                self.len += s.len() as u64 + 1;
-            }
+        if let Some(w) = self.w.as_mut()
+            && writeln!(w, "{s}").is_ok()
+            && w.flush().is_ok()
+        {
+            self.len += s.len() as u64 + 1;
         }
     }
 

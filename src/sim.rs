@@ -830,12 +830,13 @@ impl Simulation {
                 }
                 Stage::Done => unreachable!("left the loop above"),
             }
-            if let Some(d) = out_dir {
-                if self.halted().is_none() && self.clock().step % every == 0 {
-                    rs.wall_seconds = wall();
-                    self.world.insert_resource(rs.clone());
-                    self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
-                }
+            if let Some(d) = out_dir
+                && self.halted().is_none()
+                && self.clock().step.is_multiple_of(every)
+            {
+                rs.wall_seconds = wall();
+                self.world.insert_resource(rs.clone());
+                self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
             }
         }
         let status = if self.halted().is_some() {
