@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec2;
 
 /// A candidate pair `i < j` and its dashpot coefficient `c = 2ζ√(k_n m_eff)`.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pair {
     /// First slot (the row).
     pub i: u32,
@@ -23,7 +23,7 @@ pub struct Pair {
 /// from the pair's contact state (`NeighborList::state`) and overlap
 /// (`NeighborList::overlap`) so the gather streams 24 bytes per pair. An
 /// open pair's force is zero.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairForce {
     /// Force on `i` (the force on `j` is its opposite).
     pub f: DVec2,
@@ -52,7 +52,7 @@ struct Carry {
 }
 
 /// The neighbour list and everything aligned with it.
-#[derive(Resource, Debug, Default)]
+#[derive(Resource, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// Skin in d.
     pub skin: f64,
