@@ -32,7 +32,7 @@ pub mod walls;
 pub mod watchdog;
 
 pub use error::GrainsError;
-pub use plugin::{PluginRegistry, SimBuilder, SimPlugin};
+pub use plugin::{ParamError, PluginRegistry, SimBuilder, SimPlugin, parse_params};
 pub use scenario::{LoadedScenario, Scenario};
 pub use sim::{SimOptions, Simulation};
 pub use store::{GrainInit, GrainStore};

@@ -1,10 +1,27 @@
 //! The plugin pattern: a plugin inserts its resources and adds its systems
 //! into the step's sets in one `build`, as bevy's plugins do. The schedule of
 //! a run holds only what its scenario's plugins add. External crates add
-//! plugins through a [`PluginRegistry`] without touching grains' sources.
+//! plugins through a [`PluginRegistry`] without touching grains' sources
+//! (see `docs/plugins.md` for a walk-through).
+//!
+//! What a plugin may rely on:
+//! - the grain arrays ([`crate::store::GrainStore`], slots re-ordered at
+//!   neighbour-list rebuilds, `id`/`slot_of` map to stable ids) and the
+//!   neighbour list's pairs and per-pair kernel outputs
+//!   ([`crate::broad_phase::NeighborList`]: `pairs`, `out`, `row_start`);
+//! - forces and torques: the contact kernel *overwrites* `force`/`torque` in
+//!   the `Contacts` set, so a plugin adds its own with `+=` in a system
+//!   scheduled after it (`Contacts` — systems of a set run in the order added
+//!   and the built-in plugins are built first — or `BodyForces`);
+//! - the energy budget: a force that does work must report it through
+//!   [`crate::observe::energy::PluginEnergy`] (work, potential energy or
+//!   dissipation) when [`SimBuilder::energy_budget`] is true, or the closure
+//!   watchdog stops the run;
+//! - errors: [`ParamError`] from a factory and [`SimBuilder::invalid`] from
+//!   `build` are reported with the field's path and file position.
 
 use crate::error::GrainsError;
-use crate::scenario::Scenario;
+use crate::scenario::{Derived, Scenario};
 use crate::schedule::StepSet;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleConfigs;
@@ -36,14 +53,56 @@ pub struct SimBuilder<'a> {
     pub world: &'a mut World,
     /// The scenario being built.
     pub scenario: &'a Scenario,
+    /// Numbers derived from the scenario (t_c, dt, diameters…).
+    pub derived: &'a Derived,
     /// The run folder, if the run writes one.
     pub out_dir: Option<PathBuf>,
     pub(crate) schedule: &'a mut Schedule,
     pub(crate) systems: &'a mut Vec<SystemInfo>,
     pub(crate) current_plugin: String,
+    pub(crate) origin: &'a str,
+    pub(crate) source: &'a str,
+    /// Index of the plugin in the scenario's `plugins` list (`None` for the
+    /// built-in plugins).
+    pub(crate) plugin_index: Option<usize>,
 }
 
 impl SimBuilder<'_> {
+    /// A bad-input error on a field of this plugin's `params` (a dotted path
+    /// below `params`, e.g. `range`), positioned at that field in the
+    /// scenario file (`plugins[i].params.range`), or at the plugin's entry
+    /// when the field is not written. For a built-in plugin `field` is a
+    /// path from the scenario's root.
+    pub fn invalid(&self, field: &str, message: impl Into<String>) -> GrainsError {
+        match self.plugin_index {
+            Some(i) => param_error(
+                self.origin,
+                self.source,
+                i,
+                &ParamError::new(field, message),
+            ),
+            None => self.invalid_at(field, message),
+        }
+    }
+
+    /// A bad-input error on any scenario field (a dotted path from the
+    /// root, e.g. `time.skin`), positioned where it is written.
+    pub fn invalid_at(&self, path: &str, message: impl Into<String>) -> GrainsError {
+        GrainsError::Invalid {
+            origin: self.origin.to_string(),
+            field: path.to_string(),
+            position: crate::scenario::locate_field(self.source, path),
+            message: message.into(),
+        }
+    }
+
+    /// Whether the run measures the energy budget: a plugin whose forces do
+    /// work must then report it in [`crate::observe::energy::PluginEnergy`].
+    pub fn energy_budget(&self) -> bool {
+        self.world
+            .contains_resource::<crate::observe::energy::EnergyBudget>()
+    }
+
     /// Add a system to a set. Systems within one set run in the order added.
     pub fn add_system<M, S>(&mut self, set: StepSet, system: S) -> &mut Self
     where
@@ -84,8 +143,95 @@ fn short_type_name(full: &str) -> String {
     out
 }
 
+/// What is wrong with a plugin's parameters: the field (a dotted path below
+/// the plugin's `params`, `None` for the parameters as a whole) and a
+/// message. grains turns it into a [`GrainsError::Invalid`] on
+/// `plugins[i].params.FIELD` with the field's line and column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    /// The field below `params`, e.g. `force` or `bins.width`.
+    pub field: Option<String>,
+    /// What is wrong and what would be accepted.
+    pub message: String,
+}
+
+impl ParamError {
+    /// An error on one field of the parameters.
+    pub fn new(field: &str, message: impl Into<String>) -> Self {
+        Self {
+            field: Some(field.to_string()),
+            message: message.into(),
+        }
+    }
+    /// An error on the parameters as a whole.
+    pub fn whole(message: impl Into<String>) -> Self {
+        Self {
+            field: None,
+            message: message.into(),
+        }
+    }
+}
+
+impl From<String> for ParamError {
+    fn from(message: String) -> Self {
+        Self::whole(message)
+    }
+}
+
+impl From<&str> for ParamError {
+    fn from(message: &str) -> Self {
+        Self::whole(message)
+    }
+}
+
+/// Deserialize a plugin's `params` into `T` (use `#[serde(deny_unknown_fields)]`
+/// on it), naming the field of an unknown, missing or duplicated entry.
+pub fn parse_params<T: serde::de::DeserializeOwned>(params: &ron::Value) -> Result<T, ParamError> {
+    use ron::error::Error as E;
+    params.clone().into_rust().map_err(|e| {
+        let field = match &e {
+            E::NoSuchStructField { found, .. } => Some(found.clone()),
+            E::MissingStructField { field, .. } | E::DuplicateStructField { field, .. } => {
+                Some(field.to_string())
+            }
+            _ => None,
+        };
+        ParamError {
+            field,
+            message: e.to_string(),
+        }
+    })
+}
+
+/// The positioned error of parameter error `e` of the `index`-th plugin of
+/// a scenario: the field `plugins[index].params.FIELD` at its position, or
+/// at the plugin's `params` (or its entry) when the field is not written.
+pub fn param_error(origin: &str, source: &str, index: usize, e: &ParamError) -> GrainsError {
+    let base = format!("plugins[{index}]");
+    let params = format!("{base}.params");
+    let field = match &e.field {
+        Some(f) => format!("{params}.{f}"),
+        None => params.clone(),
+    };
+    let mut position = crate::scenario::locate_field(source, &field);
+    for fallback in [&params, &base] {
+        if position.line.is_none() {
+            position = crate::scenario::locate_field(source, fallback);
+        }
+    }
+    if position.line.is_none() {
+        position = crate::scenario::locate_field(source, "plugins");
+    }
+    GrainsError::Invalid {
+        origin: origin.to_string(),
+        field,
+        position,
+        message: e.message.clone(),
+    }
+}
+
 /// Makes a plugin from the parameters written in a scenario.
-pub type PluginFactory = fn(&ron::Value) -> Result<Box<dyn SimPlugin>, String>;
+pub type PluginFactory = fn(&ron::Value) -> Result<Box<dyn SimPlugin>, ParamError>;
 
 /// Named plugins a scenario may ask for in its `plugins` list.
 #[derive(Default, Clone)]
@@ -110,6 +256,17 @@ impl PluginRegistry {
     /// The factory for a name.
     pub fn get(&self, name: &str) -> Option<PluginFactory> {
         self.entries.iter().find(|e| e.0 == name).map(|e| e.1)
+    }
+    /// Add every plugin of another registry (an aggregate binary merges the
+    /// registries of its plugin crates); a name already present keeps its
+    /// first factory.
+    pub fn merge(&mut self, other: PluginRegistry) -> &mut Self {
+        for (name, f) in other.entries {
+            if self.get(&name).is_none() {
+                self.entries.push((name, f));
+            }
+        }
+        self
     }
 }
 

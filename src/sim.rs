@@ -222,7 +222,8 @@ impl Simulation {
         if wall_z.is_some() {
             plugins.push(Box::new(StrainPlugin));
         }
-        for ps in &s.plugins {
+        let n_builtin = plugins.len();
+        for (i, ps) in s.plugins.iter().enumerate() {
             let f = opts
                 .registry
                 .get(&ps.name)
@@ -231,26 +232,26 @@ impl Simulation {
                     name: ps.name.clone(),
                     known: opts.registry.names(),
                 })?;
-            let p = f(&ps.params).map_err(|m| GrainsError::Invalid {
-                origin: loaded.origin.clone(),
-                field: format!("plugins.{}.params", ps.name),
-                position: loaded.position_of("plugins"),
-                message: m,
-            })?;
+            let p = f(&ps.params)
+                .map_err(|e| crate::plugin::param_error(&loaded.origin, &loaded.source, i, &e))?;
             plugins.push(p);
         }
 
         let mut schedule = step_schedule();
         let mut systems = Vec::new();
         let mut names = Vec::new();
-        for p in &plugins {
+        for (k, p) in plugins.iter().enumerate() {
             let mut b = SimBuilder {
                 world: &mut world,
                 scenario: s,
+                derived: d,
                 out_dir: opts.out_dir.clone(),
                 schedule: &mut schedule,
                 systems: &mut systems,
                 current_plugin: p.name(),
+                origin: &loaded.origin,
+                source: &loaded.source,
+                plugin_index: k.checked_sub(n_builtin),
             };
             p.build(&mut b)?;
             names.push(p.name());

@@ -687,6 +687,133 @@ fn unknown_plugin_is_reported_when_building_the_simulation() {
     assert!(shown.contains("plugins"), "{shown}");
 }
 
+/// A plugin for the parameter tests: `(strength: f64 > 0, range: f64 > 0)`.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProbeParams {
+    strength: f64,
+    range: f64,
+}
+
+struct Probe;
+impl grains::SimPlugin for Probe {
+    fn name(&self) -> String {
+        "probe".into()
+    }
+    fn build(&self, b: &mut grains::SimBuilder) -> Result<(), GrainsError> {
+        // a build-time check against the scenario, positioned like the rest
+        if b.scenario.time.skin < 0.5 {
+            return Err(b.invalid("range", "needs time.skin >= 0.5"));
+        }
+        Ok(())
+    }
+}
+
+fn probe_factory(v: &ron::Value) -> Result<Box<dyn grains::SimPlugin>, grains::ParamError> {
+    let p: ProbeParams = grains::parse_params(v)?;
+    if !(p.strength > 0.0) {
+        return Err(grains::ParamError::new(
+            "strength",
+            format!("must be > 0, got {}", p.strength),
+        ));
+    }
+    let _ = p.range;
+    Ok(Box::new(Probe))
+}
+
+fn probe_options() -> SimOptions {
+    let mut registry = grains::PluginRegistry::new();
+    registry.register("probe", probe_factory);
+    registry.register("other", probe_factory);
+    SimOptions {
+        threads: 1,
+        registry,
+        ..Default::default()
+    }
+}
+
+/// Build `src` with the probe plugin: it must fail as `Invalid` on `field`
+/// positioned at the unique occurrence of `key_at`.
+fn assert_plugin_invalid(src: &str, field: &str, key_at: &str) -> String {
+    let loaded = LoadedScenario::from_str(src, ORIGIN).expect("loads");
+    let e = match Simulation::new(&loaded, &probe_options()) {
+        Ok(_) => panic!("should not build:\n{src}"),
+        Err(e) => e,
+    };
+    assert_eq!(e.exit_code(), 2, "{e}");
+    let (line, col) = pos_of(src, key_at);
+    match &e {
+        GrainsError::Invalid {
+            field: f, position, ..
+        } => {
+            assert_eq!(f, field, "{e}");
+            assert_eq!(
+                (position.line, position.col),
+                (Some(line), Some(col)),
+                "`{field}` is at {line}:{col}: {e}"
+            );
+        }
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+    let shown = e.to_string();
+    assert!(
+        shown.starts_with(&format!("{ORIGIN}:{line}:{col}: field `{field}`")),
+        "{shown}"
+    );
+    shown
+}
+
+#[test]
+fn unknown_plugin_lists_the_known_ones() {
+    let src = "(plugins: [(name: \"prob\")])";
+    let loaded = LoadedScenario::from_str(src, ORIGIN).expect("loads");
+    let e = Simulation::new(&loaded, &probe_options())
+        .err()
+        .expect("unknown");
+    assert_eq!(e.exit_code(), 2);
+    let shown = e.to_string();
+    assert!(
+        shown.contains("unknown plugin `prob`") && shown.contains("probe, other"),
+        "{shown}"
+    );
+}
+
+#[test]
+fn plugin_parameter_errors_name_the_field_and_its_position() {
+    // a value the factory rejects, in the second plugin entry
+    let src = "\
+(
+  plugins: [
+    (name: \"other\", params: (strength: 1.0, range: 0.1)),
+    (name: \"probe\", params: (
+        range: 0.1,
+        strength: -2.0,
+    )),
+  ],
+  time: (skin: 0.6),
+)
+";
+    let m = assert_plugin_invalid(src, "plugins[1].params.strength", "strength: -2.0");
+    assert!(m.contains("must be > 0, got -2"), "{m}");
+    // an unknown field
+    let src = "(time: (skin: 0.6), plugins: [(name: \"probe\", params: (strength: 1.0, range: 0.1, colour: 3))])";
+    let m = assert_plugin_invalid(src, "plugins[0].params.colour", "colour");
+    assert!(m.contains("colour"), "{m}");
+    // a missing field: positioned at the params
+    let src = "(time: (skin: 0.6), plugins: [(name: \"probe\", params: (strength: 1.0))])";
+    let m = assert_plugin_invalid(src, "plugins[0].params.range", "params");
+    assert!(m.contains("range"), "{m}");
+    // a wrong type: the parameters as a whole
+    let src =
+        "(time: (skin: 0.6), plugins: [(name: \"probe\", params: (strength: \"x\", range: 0.1))])";
+    assert_plugin_invalid(src, "plugins[0].params", "params");
+    // a check in `build` against the rest of the scenario
+    let src =
+        "(time: (skin: 0.2), plugins: [(name: \"probe\", params: (strength: 1.0, range: 0.1))])";
+    let m = assert_plugin_invalid(src, "plugins[0].params.range", "range");
+    assert!(m.contains("time.skin"), "{m}");
+}
+
 // ---------------------------------------------------------------------------
 // 19. exit status and Display format across the board; no panics
 // ---------------------------------------------------------------------------

@@ -6,6 +6,14 @@
 //!
 //! `W_walls + W_body = ΔE_kin + ΔE_el + D_normal + D_slip + residual`.
 //!
+//! Plugin forces enter through [`PluginEnergy`]: a plugin adds, every step,
+//! the work its forces did on the grains (`work`, counted as input, as the
+//! body forces' work is), or, for a conservative pair force, its current
+//! potential energy (`potential`, counted like the springs' elastic energy)
+//! and what it dissipated (`dissipation`):
+//!
+//! `W_walls + W_body + W_plugin = ΔE_kin + ΔE_el + ΔU_plugin + D_normal + D_slip + D_plugin + residual`.
+//!
 //! The relative residual `|residual| / W` is the closure error, a measure of
 //! the integration error; it is written to `energy.csv` and `meta.json`.
 //! Work is accumulated every step (forces with the velocities the force
@@ -40,17 +48,44 @@ pub struct EnergyTotals {
     pub d_normal: f64,
     /// Energy dissipated by sliding.
     pub d_slip: f64,
+    /// Work done on the grains by plugin forces (reported in [`PluginEnergy`]).
+    pub w_plugin: f64,
+    /// Potential energy of plugin forces now.
+    pub u_plugin: f64,
+    /// Energy dissipated by plugin forces.
+    pub d_plugin: f64,
+}
+
+/// Energy terms of plugin forces, reported every step by the plugins that
+/// exert them (inserted by the energy budget: a plugin reports only when
+/// `SimBuilder::energy_budget` is true). Every field is an accumulator that
+/// the budget reads and clears once per step, in the `Observe` set: each
+/// plugin *adds* its share in a system scheduled before `Observe`.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct PluginEnergy {
+    /// Work the plugin forces did on the grains this step (e.g. the
+    /// trapezoidal `½(F_old + F_new)·v_{n+½} dt` of each force, which is
+    /// how the contact kernel books its pairs).
+    pub work: f64,
+    /// The plugin forces' total potential energy after this step's force
+    /// evaluation (a conservative force reports this instead of `work`).
+    pub potential: f64,
+    /// Energy the plugin forces dissipated this step.
+    pub dissipation: f64,
 }
 
 impl EnergyTotals {
     /// The budget over the window from `a` to `self`: (input work, residual).
     pub fn window(&self, a: &EnergyTotals) -> (f64, f64) {
-        let w = (self.w_walls - a.w_walls) + (self.w_body - a.w_body);
+        let w =
+            (self.w_walls - a.w_walls) + (self.w_body - a.w_body) + (self.w_plugin - a.w_plugin);
         let r = w
             - (self.kinetic - a.kinetic)
             - (self.elastic - a.elastic)
+            - (self.u_plugin - a.u_plugin)
             - (self.d_normal - a.d_normal)
-            - (self.d_slip - a.d_slip);
+            - (self.d_slip - a.d_slip)
+            - (self.d_plugin - a.d_plugin);
         (w, r)
     }
 
@@ -112,6 +147,7 @@ pub fn energy_system(
     mut eb: ResMut<EnergyBudget>,
     store: Res<GrainStore>,
     contact: Res<StepContactEnergy>,
+    mut plugin: ResMut<PluginEnergy>,
     clock: Res<Clock>,
     walls: Query<&WallBody>,
     zones: Query<&ZoneForce>,
@@ -119,6 +155,7 @@ pub fn energy_system(
     let ww: f64 = walls.iter().map(|w| w.work).sum();
     let wb: f64 = zones.iter().map(|z| z.work).sum();
     let c = contact.0;
+    let pe = std::mem::take(&mut *plugin);
     let first_shear_step = clock.phase != Phase::Prepare && eb.at_shear_start.is_none();
     {
         let n = &mut eb.now;
@@ -128,6 +165,9 @@ pub fn energy_system(
         n.d_normal += c.normal_dissipation;
         n.d_slip += c.slip_dissipation;
         n.elastic = c.elastic;
+        n.w_plugin += pe.work;
+        n.u_plugin = pe.potential;
+        n.d_plugin += pe.dissipation;
     }
     if first_shear_step || clock.step % eb.every == 0 {
         eb.now.kinetic = kinetic(&store);
@@ -141,7 +181,7 @@ pub fn energy_system(
         let (w, r) = row.window(&base);
         if let Some(f) = eb.file.as_mut() {
             f.line(&format!(
-                "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.6e},{:.6e}",
+                "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.6e},{:.6e},{:.10e},{:.10e},{:.10e}",
                 row.step,
                 clock.time,
                 clock.phase.name(),
@@ -156,7 +196,10 @@ pub fn energy_system(
                     r.abs() / w.abs()
                 } else {
                     f64::NAN
-                }
+                },
+                row.w_plugin,
+                row.u_plugin,
+                row.d_plugin,
             ));
         }
         eb.rows.push(row);
@@ -177,7 +220,7 @@ impl SimPlugin for EnergyBudgetPlugin {
                 CsvFile::create(
                     &d.join("energy.csv"),
                     "# cumulative since t = 0; residual and closure over the window since shearing began; units P*d^2",
-                    "step,time,phase,w_walls,w_body,kinetic,elastic,d_normal,d_slip,residual,closure",
+                    "step,time,phase,w_walls,w_body,kinetic,elastic,d_normal,d_slip,residual,closure,w_plugin,u_plugin,d_plugin",
                 )
                 .map_err(|e| GrainsError::Io {
                     message: format!("cannot create energy.csv: {e}"),
@@ -187,6 +230,7 @@ impl SimPlugin for EnergyBudgetPlugin {
             None => None,
         };
         b.insert_resource(StepContactEnergy::default());
+        b.insert_resource(PluginEnergy::default());
         b.insert_resource(EnergyBudget {
             every: self.0,
             now: EnergyTotals::default(),

@@ -8,7 +8,7 @@ use bevy_ecs::prelude::*;
 use grains::clock::{Clock, Phase};
 use grains::schedule::StepSet;
 use grains::walls::ServoTarget;
-use grains::{GrainsError, PluginRegistry, SimBuilder, SimPlugin};
+use grains::{GrainsError, ParamError, PluginRegistry, SimBuilder, SimPlugin, parse_params};
 use serde::Deserialize;
 
 /// The plugin's parameters, as written in a scenario.
@@ -52,13 +52,19 @@ impl SimPlugin for PressureOscillation {
 }
 
 /// Parse the scenario parameters and check them.
-pub fn factory(params: &ron::Value) -> Result<Box<dyn SimPlugin>, String> {
-    let p: PressureOscillation = params.clone().into_rust().map_err(|e| e.to_string())?;
+pub fn factory(params: &ron::Value) -> Result<Box<dyn SimPlugin>, ParamError> {
+    let p: PressureOscillation = parse_params(params)?;
     if !(p.amplitude.abs() < 1.0) {
-        return Err(format!("amplitude must be in (-1, 1), got {}", p.amplitude));
+        return Err(ParamError::new(
+            "amplitude",
+            format!("must be in (-1, 1), got {}", p.amplitude),
+        ));
     }
     if !(p.period > 0.0 && p.period.is_finite()) {
-        return Err(format!("period must be > 0, got {}", p.period));
+        return Err(ParamError::new(
+            "period",
+            format!("must be a finite number > 0, got {}", p.period),
+        ));
     }
     Ok(Box::new(p))
 }
