@@ -289,6 +289,9 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
             )),
             Observable::Rheology(r) => v.push(Box::new(RheologyPlugin(r.clone()))),
             Observable::ShearRateField(g) => v.push(Box::new(ShearRateFieldPlugin(g.clone()))),
+            Observable::Snapshots(sn) => v.push(Box::new(
+                crate::observe::snapshots::SnapshotsPlugin(sn.clone()),
+            )),
         }
     }
     v

@@ -687,6 +687,44 @@ fn unknown_plugin_is_reported_when_building_the_simulation() {
     assert!(shown.contains("plugins"), "{shown}");
 }
 
+#[test]
+fn snapshot_settings_are_checked() {
+    let m = assert_invalid(
+        "(\n  observables: [\n    TimeSeries(every: 10),\n    Snapshots(every: 0),\n  ],\n)",
+        "observables[1].every",
+        "every: 0",
+    );
+    assert!(m.contains("at least 1"), "{m}");
+    let m = assert_invalid(
+        "(observables: [Snapshots(every: 10, formats: [])])",
+        "observables[0].formats",
+        "formats",
+    );
+    assert!(m.contains("Vtk, LammpsDump"), "{m}");
+    let m = assert_invalid(
+        "(observables: [Snapshots(every: 10, formats: [Vtk, LammpsDump, Vtk])])",
+        "observables[0].formats",
+        "formats",
+    );
+    assert!(m.contains("Vtk twice"), "{m}");
+    assert_invalid(
+        "(observables: [Snapshots(gammadot_delta: 0.0)])",
+        "observables[0].gammadot_delta",
+        "gammadot_delta",
+    );
+    assert_invalid(
+        "(observables: [Snapshots(gammadot_cutoff: -1.0)])",
+        "observables[0].gammadot_cutoff",
+        "gammadot_cutoff",
+    );
+    // an unknown format is a syntax error at its position
+    let e = load_err("(observables: [Snapshots(formats: [Xyz])])");
+    assert!(
+        matches!(e, GrainsError::Syntax { .. }) && e.to_string().contains("Xyz"),
+        "{e}"
+    );
+}
+
 /// A plugin for the parameter tests: `(strength: f64 > 0, range: f64 > 0)`.
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -9,6 +9,7 @@ pub mod network;
 pub mod plot;
 pub mod profiles;
 pub mod rheology;
+pub mod snapshots;
 pub mod stress;
 pub mod timeseries;
 

@@ -437,6 +437,43 @@ pub enum Observable {
     /// Energy budget: work of walls and body forces, kinetic and elastic
     /// energy, dissipation, and the closure error (see `observe::energy`).
     EnergyBudget(EnergyBudgetSpec),
+    /// Particle snapshots every `every` steps in VTK (`.vtp` + `.pvd`, for
+    /// ParaView) and LAMMPS dump (for OVITO) formats (see `observe::snapshots`).
+    Snapshots(SnapshotsSpec),
+}
+
+/// A file format of the particle snapshots.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum SnapshotFormat {
+    /// VTK XML PolyData frames (`.vtp`) and a ParaView collection (`.pvd`).
+    Vtk,
+    /// LAMMPS text dump frames (`.dump`), read by OVITO.
+    LammpsDump,
+}
+
+/// Settings of the particle snapshots.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SnapshotsSpec {
+    /// Write a frame every this many steps (all phases, the preparation included).
+    pub every: u64,
+    /// The formats, each at most once.
+    pub formats: Vec<SnapshotFormat>,
+    /// Width δ (in d) of the Gaussian weight of the local shear rate Γ̇.
+    pub gammadot_delta: f64,
+    /// Neighbours farther than `gammadot_cutoff · δ` are left out of Γ̇.
+    pub gammadot_cutoff: f64,
+}
+
+impl Default for SnapshotsSpec {
+    fn default() -> Self {
+        Self {
+            every: 1000,
+            formats: vec![SnapshotFormat::Vtk, SnapshotFormat::LammpsDump],
+            gammadot_delta: 1.0,
+            gammadot_cutoff: 3.0,
+        }
+    }
 }
 
 /// Settings of the energy budget.

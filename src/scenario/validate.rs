@@ -230,6 +230,28 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
                     }
                 }
             }
+            Observable::Snapshots(sn) => {
+                let f = |n: &str| format!("observables[{i}].{n}");
+                if sn.every == 0 {
+                    return Err(c.err(&f("every"), "must be at least 1"));
+                }
+                if sn.formats.is_empty() {
+                    return Err(c.err(
+                        &f("formats"),
+                        "must name at least one format (Vtk, LammpsDump)",
+                    ));
+                }
+                for (k, a) in sn.formats.iter().enumerate() {
+                    if sn.formats[..k].contains(a) {
+                        return Err(c.err(
+                            &f("formats"),
+                            format!("lists {a:?} twice (each format at most once)"),
+                        ));
+                    }
+                }
+                c.positive(&f("gammadot_delta"), sn.gammadot_delta)?;
+                c.positive(&f("gammadot_cutoff"), sn.gammadot_cutoff)?;
+            }
             Observable::ShearRateField(g) => {
                 let f = |n: &str| format!("observables[{i}].{n}");
                 if g.every == 0 {
