@@ -48,6 +48,11 @@ struct Carry {
 pub struct NeighborList {
     /// Skin in d.
     pub skin: f64,
+    /// Interaction range beyond contact that the list must hold (0 for the
+    /// core contact law; a plugin with a longer-ranged pair force raises it,
+    /// below `skin`). The list is rebuilt before any grain has moved
+    /// `(skin − range)/2`, so every pair with a gap below `range` is in it.
+    pub range: f64,
     /// Damping prefactor 2ζ√k_n (pair dashpot = this × √m_eff).
     pub damp_prefactor: f64,
     /// Carry tangential history across rebuilds (frictional law only).
@@ -86,13 +91,21 @@ impl NeighborList {
         }
     }
 
-    /// Whether some grain moved more than half the skin since the last build
+    /// The squared displacement that triggers a rebuild, `((skin − range)/2)²`.
+    #[inline]
+    pub fn rebuild_limit2(&self) -> f64 {
+        let h = 0.5 * (self.skin - self.range);
+        h * h
+    }
+
+    /// Whether some grain moved more than half the skin (less the range)
+    /// since the last build
     /// (a full scan of the positions against those of the last build).
     pub fn needs_rebuild(&self, store: &GrainStore) -> bool {
         if self.dirty || store.x_ref.len() != store.len() {
             return true;
         }
-        let lim = 0.25 * self.skin * self.skin;
+        let lim = self.rebuild_limit2();
         store
             .pos
             .iter()
@@ -106,7 +119,7 @@ impl NeighborList {
     pub fn needs_rebuild_after_drift(&self, store: &mut GrainStore) -> bool {
         match store.max_disp2.take() {
             Some(m2) if !self.dirty && store.x_ref.len() == store.len() => {
-                m2 > 0.25 * self.skin * self.skin
+                m2 > self.rebuild_limit2()
             }
             _ => self.needs_rebuild(store),
         }
