@@ -409,4 +409,26 @@ fn nothing_is_scheduled_without_snapshots() {
     sim.steps(3);
     assert!(!dir.join("snapshots").exists() && !dir.join(PVD_FILE).exists());
     let _ = std::fs::remove_dir_all(&dir);
+    // without a run folder the frames are gathered (and `grains check` lists
+    // the system) but nothing is written
+    let l = LoadedScenario::from_str(
+        "(grains: (count: 60), cell: (width: 8.0), observables: [Snapshots(every: 2)])",
+        "test",
+    )
+    .unwrap();
+    let mut sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(sim.systems.iter().any(|s| s.system == "snapshots_system"));
+    sim.steps(4);
+    let s = sim
+        .world
+        .resource::<grains::observe::snapshots::Snapshots>();
+    assert_eq!((s.captured, s.last_frame().step), (2, 4));
+    assert_eq!(s.last_frame().id.len(), sim.store().len());
 }

@@ -48,12 +48,13 @@ pub const PVD_FILE: &str = "snapshots.pvd";
 pub struct Snapshots {
     /// Settings.
     pub spec: SnapshotsSpec,
-    /// The run folder.
-    pub dir: PathBuf,
+    /// The run folder (`None`: frames are gathered but not written, as in
+    /// tests without a folder).
+    pub dir: Option<PathBuf>,
     /// Time step (frame times in the `.pvd` are step × dt).
     pub dt: f64,
-    /// Frames written by this run.
-    pub written: u64,
+    /// Frames captured by this run.
+    pub captured: u64,
     frame: Frame,
     cells: CellList,
     gd_slot: Vec<f64>,
@@ -372,7 +373,11 @@ impl Snapshots {
                 .all(|(&b, g)| b == FREE || g.is_nan())
         );
         self.frame.fill(step, st, &self.z_slot, &self.gd_slot);
-        let frames = self.dir.join(FRAMES_DIR);
+        self.captured += 1;
+        let Some(dir) = &self.dir else {
+            return Ok(());
+        };
+        let frames = dir.join(FRAMES_DIR);
         std::fs::create_dir_all(&frames)?;
         for f in &self.spec.formats {
             match f {
@@ -381,7 +386,7 @@ impl Snapshots {
                         &frames.join(frame_name(step, "vtp")),
                         &self.frame.to_vtp(),
                     )?;
-                    rebuild_pvd(&self.dir, self.dt)?;
+                    rebuild_pvd(dir, self.dt)?;
                 }
                 SnapshotFormat::LammpsDump => {
                     crate::output::write_atomic(
@@ -391,7 +396,6 @@ impl Snapshots {
                 }
             }
         }
-        self.written += 1;
         Ok(())
     }
 
@@ -415,13 +419,13 @@ pub fn snapshots_system(
         eprintln!(
             "grains: cannot write the snapshot of step {} in {}: {e}",
             clock.step,
-            s.dir.display()
+            s.dir.as_deref().unwrap_or(Path::new("")).display()
         );
     }
 }
 
-/// The snapshot observable's plugin; without a run folder it schedules
-/// nothing (there is nowhere to write).
+/// The snapshot observable's plugin (without a run folder the frames are
+/// gathered, see [`Snapshots::last_frame`], but not written).
 pub struct SnapshotsPlugin(pub SnapshotsSpec);
 
 impl SimPlugin for SnapshotsPlugin {
@@ -429,20 +433,20 @@ impl SimPlugin for SnapshotsPlugin {
         "snapshots".into()
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        let Some(dir) = b.out_dir.clone() else {
-            return Ok(());
-        };
-        let frames = dir.join(FRAMES_DIR);
-        std::fs::create_dir_all(&frames).map_err(|e| GrainsError::Io {
-            message: format!("cannot create the snapshot folder: {e}"),
-            path: frames.display().to_string(),
-        })?;
+        let dir = b.out_dir.clone();
+        if let Some(d) = &dir {
+            let frames = d.join(FRAMES_DIR);
+            std::fs::create_dir_all(&frames).map_err(|e| GrainsError::Io {
+                message: format!("cannot create the snapshot folder: {e}"),
+                path: frames.display().to_string(),
+            })?;
+        }
         let dt = b.world.resource::<Clock>().dt;
         b.insert_resource(Snapshots {
             spec: self.0.clone(),
             dir,
             dt,
-            written: 0,
+            captured: 0,
             frame: Frame::default(),
             cells: CellList::default(),
             gd_slot: Vec::new(),
