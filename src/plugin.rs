@@ -185,10 +185,16 @@ impl From<&str> for ParamError {
 }
 
 /// Deserialize a plugin's `params` into `T` (use `#[serde(deny_unknown_fields)]`
-/// on it), naming the field of an unknown, missing or duplicated entry.
+/// on it), in the scenario's RON dialect (an `Option` field takes a bare
+/// value), naming the field of an unknown, missing or duplicated entry.
+/// Parameters are plain data: numbers, strings, booleans, lists, maps and
+/// structs (RON values do not keep enum variant names).
 pub fn parse_params<T: serde::de::DeserializeOwned>(params: &ron::Value) -> Result<T, ParamError> {
     use ron::error::Error as E;
-    params.clone().into_rust().map_err(|e| {
+    let mut text = String::new();
+    value_to_ron(params, &mut text);
+    crate::scenario::ron_options().from_str(&text).map_err(|e| {
+        let e = e.code;
         let field = match &e {
             E::NoSuchStructField { found, .. } => Some(found.clone()),
             E::MissingStructField { field, .. } | E::DuplicateStructField { field, .. } => {
@@ -201,6 +207,59 @@ pub fn parse_params<T: serde::de::DeserializeOwned>(params: &ron::Value) -> Resu
             message: e.to_string(),
         }
     })
+}
+
+/// RON text of a value, writing maps with identifier keys as structs
+/// (`(key: value)`), as they were written in the scenario.
+fn value_to_ron(v: &ron::Value, out: &mut String) {
+    use ron::Value as V;
+    let ident = |k: &V| match k {
+        V::String(s) => {
+            s.chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        }
+        _ => false,
+    };
+    match v {
+        V::Map(m) if m.iter().all(|(k, _)| ident(k)) => {
+            out.push('(');
+            for (k, x) in m.iter() {
+                if let V::String(k) = k {
+                    out.push_str(k);
+                }
+                out.push(':');
+                value_to_ron(x, out);
+                out.push(',');
+            }
+            out.push(')');
+        }
+        V::Map(m) => {
+            out.push('{');
+            for (k, x) in m.iter() {
+                value_to_ron(k, out);
+                out.push(':');
+                value_to_ron(x, out);
+                out.push(',');
+            }
+            out.push('}');
+        }
+        V::Seq(xs) => {
+            out.push('[');
+            for x in xs {
+                value_to_ron(x, out);
+                out.push(',');
+            }
+            out.push(']');
+        }
+        V::Option(Some(x)) => {
+            out.push_str("Some(");
+            value_to_ron(x, out);
+            out.push(')');
+        }
+        other => out.push_str(&ron::to_string(other).unwrap_or_else(|_| "()".into())),
+    }
 }
 
 /// The positioned error of parameter error `e` of the `index`-th plugin of

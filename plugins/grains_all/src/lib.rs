@@ -11,5 +11,6 @@ pub fn registry() -> PluginRegistry {
     let mut r = PluginRegistry::new();
     r.merge(grains_pressure_oscillation::registry());
     r.merge(grains_cohesion::registry());
+    r.merge(grains_fabric::registry());
     r
 }

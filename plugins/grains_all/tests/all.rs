@@ -10,7 +10,7 @@ fn every_plugin_is_registered_once() {
     let n = names.len();
     names.dedup();
     assert_eq!(n, names.len(), "a name registered twice");
-    for want in ["cohesion", "pressure_oscillation"] {
+    for want in ["cohesion", "fabric", "pressure_oscillation"] {
         assert!(
             names.iter().any(|x| x == want),
             "{want} missing from {names:?}"
