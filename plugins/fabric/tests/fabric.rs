@@ -29,7 +29,6 @@ fn opts(dir: Option<std::path::PathBuf>) -> SimOptions {
         threads: 1,
         out_dir: dir,
         registry: grains_fabric::registry(),
-        ..Default::default()
     }
 }
 
