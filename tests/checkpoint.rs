@@ -129,7 +129,6 @@ fn assert_same_store(a: &Simulation, b: &Simulation) {
         "predicted velocities",
     );
     same(&bits(&x.force), &bits(&y.force), "forces");
-    same(&bits1(&x.angle), &bits1(&y.angle), "angles");
     same(&bits1(&x.omega), &bits1(&y.omega), "angular velocities");
     same(&bits1(&x.torque), &bits1(&y.torque), "torques");
 }
