@@ -210,6 +210,9 @@ fn resumed_in_every_phase_is_bit_identical() {
     drop(full);
     drop(sim);
     assert_same_outputs(&da, &db);
+    for d in [da, db] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]
@@ -340,6 +343,7 @@ fn sigterm_or_sigkill_then_resume_matches_an_uninterrupted_run() {
         String::from_utf8_lossy(&st.stderr)
     );
     assert_same_outputs(&da, &dc);
+    let _ = std::fs::remove_dir_all(base);
 }
 
 /// A short run folder with a checkpoint in it.
@@ -467,6 +471,7 @@ fn bad_checkpoints_are_refused_with_clear_errors() {
     std::fs::write(d.join("timeseries.csv"), "").unwrap();
     let e = Simulation::resume(&l, &path, &opts(&d)).err().unwrap();
     assert!(e.to_string().contains("timeseries.csv"), "{e}");
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]

@@ -98,4 +98,7 @@ fn base_pressure_round_trips_through_a_checkpoint() {
     let e = Simulation::resume_from(&l, &c, &opts(&db)).err().unwrap();
     assert_eq!(e.exit_code(), 2);
     assert!(e.to_string().contains(BASE_PRESSURE_KEY), "{e}");
+    for d in [da, db] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
