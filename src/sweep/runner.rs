@@ -1,12 +1,11 @@
 //! Running a sweep's points in parallel (one thread each), skipping the
 //! points already completed, and writing the results table as points finish.
 
-use super::table::{collect, same_scenario};
+use super::table::{assemble, point_row, same_scenario};
 use super::{Sweep, SweepPoint};
 use crate::error::GrainsError;
 use crate::plugin::PluginRegistry;
 use crate::sim::{RunOverrides, SimOptions, Simulation};
-use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -204,13 +203,21 @@ pub fn run(
         .clone()
         .unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let next = AtomicUsize::new(0);
-    let errors: Mutex<HashMap<String, String>> = Mutex::new(HashMap::new());
-    let table_lock = Mutex::new(());
+    // every point's row, read once here and again only when its run ends
+    let rows: Mutex<Vec<Vec<(String, String)>>> = Mutex::new(
+        sweep
+            .points
+            .iter()
+            .map(|p| point_row(p, &out_dir.join(&p.label), None))
+            .collect(),
+    );
     let results = out_dir.join("results.csv");
-    let write_table = || -> Result<(), GrainsError> {
-        let _g = table_lock.lock().unwrap_or_else(|e| e.into_inner());
-        let errs = errors.lock().unwrap_or_else(|e| e.into_inner()).clone();
-        collect(sweep, out_dir, &errs).write(&results)
+    let finish_row = |i: usize, error: Option<&str>| -> Result<(), GrainsError> {
+        let p = &sweep.points[i];
+        let row = point_row(p, &out_dir.join(&p.label), error);
+        let mut rows = rows.lock().unwrap_or_else(|e| e.into_inner());
+        rows[i] = row;
+        assemble(sweep, &rows).write(&results)
     };
     let first_io: Mutex<Option<GrainsError>> = Mutex::new(None);
     std::thread::scope(|s| {
@@ -245,12 +252,7 @@ pub fn run(
                             ("error".to_string(), Some(format!("panicked: {m}")))
                         }
                     };
-                    if let (true, Some(m)) = (status == "error", &message) {
-                        errors
-                            .lock()
-                            .unwrap_or_else(|e| e.into_inner())
-                            .insert(p.label.clone(), m.clone());
-                    }
+                    let error = message.clone().filter(|_| status == "error");
                     emit(SweepEvent::Finished {
                         index: i + 1,
                         total,
@@ -259,7 +261,7 @@ pub fn run(
                         seconds: t0.elapsed().as_secs_f64(),
                         message,
                     });
-                    if let Err(e) = write_table() {
+                    if let Err(e) = finish_row(i, error.as_deref()) {
                         first_io
                             .lock()
                             .unwrap_or_else(|e| e.into_inner())
@@ -272,8 +274,8 @@ pub fn run(
     if let Some(e) = first_io.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let errs = errors.into_inner().unwrap_or_else(|e| e.into_inner());
-    let table = collect(sweep, out_dir, &errs);
+    let rows = rows.into_inner().unwrap_or_else(|e| e.into_inner());
+    let table = assemble(sweep, &rows);
     table.write(&results)?;
     Ok(table)
 }

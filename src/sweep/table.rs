@@ -238,6 +238,87 @@ fn timeseries_means(path: &Path, out: &mut Vec<(String, String)>) {
     out.push(("ts_samples".into(), n.to_string()));
 }
 
+/// The cells of one point's row, read from its folder `dir`: the swept
+/// values, `status`, `message`, the `meta.json` scalars and the extra
+/// scalars in file order (see [`collect`]). `error` marks a run that could
+/// not start.
+pub(crate) fn point_row(p: &SweepPoint, dir: &Path, error: Option<&str>) -> Vec<(String, String)> {
+    let mut row: Vec<(String, String)> = vec![("label".into(), p.label.clone())];
+    row.extend(p.assignments.iter().cloned());
+    let meta = std::fs::read_to_string(dir.join("meta.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let m = match (&meta, error) {
+        (_, Some(e)) => {
+            row.push(("status".into(), "error".into()));
+            row.push(("message".into(), e.to_string()));
+            return row;
+        }
+        (None, None) => {
+            row.push(("status".into(), "missing".into()));
+            return row;
+        }
+        (Some(_), None) if !same_scenario(dir, p) => {
+            row.push(("status".into(), "stale".into()));
+            return row;
+        }
+        (Some(m), None) => m,
+    };
+    row.push(("status".into(), json_cell(m.get("status"))));
+    if let Some(msg) = m
+        .get("failure")
+        .and_then(|f| f.get("message"))
+        .and_then(|s| s.as_str())
+    {
+        row.push(("message".into(), msg.to_string()));
+    }
+    for c in META_COLUMNS {
+        let v = match c.strip_prefix("prepare_") {
+            Some(k) => json_cell(m.get("prepare").and_then(|p| p.get(k))),
+            None => json_cell(m.get(*c)),
+        };
+        row.push((c.to_string(), v));
+    }
+    scalar_file(&dir.join("rheology_scalars.csv"), "", &mut row);
+    scalar_file(&dir.join("gammadot_summary.csv"), "gammadot_", &mut row);
+    timeseries_means(&dir.join("timeseries.csv"), &mut row);
+    row
+}
+
+/// The table of the given rows (one per point, from [`point_row`]).
+pub(crate) fn assemble(sweep: &Sweep, rows: &[Vec<(String, String)>]) -> ResultsTable {
+    let mut columns: Vec<String> = vec!["label".into()];
+    columns.extend(sweep.fields());
+    columns.push("status".into());
+    columns.push("message".into());
+    columns.extend(META_COLUMNS.iter().map(|s| s.to_string()));
+    for r in rows {
+        for (c, _) in r {
+            if !columns.contains(c) {
+                columns.push(c.clone());
+            }
+        }
+    }
+    ResultsTable {
+        rows: rows
+            .iter()
+            .map(|r| {
+                columns
+                    .iter()
+                    // the first cell of a name wins (a swept field before a scalar)
+                    .map(|c| {
+                        r.iter()
+                            .find(|(k, _)| k == c)
+                            .map(|(_, v)| v.clone())
+                            .unwrap_or_default()
+                    })
+                    .collect()
+            })
+            .collect(),
+        columns,
+    }
+}
+
 /// The table of a sweep from its point folders under `out_dir`: one row per
 /// point, in order; `errors` holds points whose run could not start (status
 /// `error`). Columns: `label`, the swept fields, `status`, `message`,
@@ -248,72 +329,16 @@ fn timeseries_means(path: &Path, out: &mut Vec<(String, String)>) {
 /// `running`), `missing` without a run, `stale` when the folder holds a run
 /// of another scenario (its values are then left out).
 pub fn collect(sweep: &Sweep, out_dir: &Path, errors: &HashMap<String, String>) -> ResultsTable {
-    let fields = sweep.fields();
-    let mut columns: Vec<String> = vec!["label".into()];
-    columns.extend(fields.iter().cloned());
-    columns.push("status".into());
-    columns.push("message".into());
-    columns.extend(META_COLUMNS.iter().map(|s| s.to_string()));
-    let mut rows: Vec<HashMap<String, String>> = Vec::new();
-    for p in &sweep.points {
-        let dir = out_dir.join(&p.label);
-        let mut row: HashMap<String, String> = HashMap::new();
-        row.insert("label".into(), p.label.clone());
-        for (f, v) in &p.assignments {
-            row.insert(f.clone(), v.clone());
-        }
-        let meta = std::fs::read_to_string(dir.join("meta.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-        let status = match (&meta, errors.get(&p.label)) {
-            (_, Some(e)) => {
-                row.insert("message".into(), e.clone());
-                "error".to_string()
-            }
-            (None, None) => "missing".into(),
-            (Some(_), None) if !same_scenario(&dir, p) => "stale".into(),
-            (Some(m), None) => {
-                let get = |k: &str| json_cell(m.get(k));
-                for c in META_COLUMNS {
-                    let v = match c.strip_prefix("prepare_") {
-                        Some(k) => json_cell(m.get("prepare").and_then(|p| p.get(k))),
-                        None => get(c),
-                    };
-                    row.insert(c.to_string(), v);
-                }
-                if let Some(msg) = m
-                    .get("failure")
-                    .and_then(|f| f.get("message"))
-                    .and_then(|s| s.as_str())
-                {
-                    row.insert("message".into(), msg.to_string());
-                }
-                let mut extra = Vec::new();
-                scalar_file(&dir.join("rheology_scalars.csv"), "", &mut extra);
-                scalar_file(&dir.join("gammadot_summary.csv"), "gammadot_", &mut extra);
-                timeseries_means(&dir.join("timeseries.csv"), &mut extra);
-                for (c, v) in extra {
-                    if !columns.contains(&c) {
-                        columns.push(c.clone());
-                    }
-                    row.entry(c).or_insert(v);
-                }
-                get("status")
-            }
-        };
-        row.insert("status".into(), status);
-        rows.push(row);
-    }
-    ResultsTable {
-        rows: rows
-            .into_iter()
-            .map(|mut r| {
-                columns
-                    .iter()
-                    .map(|c| r.remove(c).unwrap_or_default())
-                    .collect()
-            })
-            .collect(),
-        columns,
-    }
+    let rows: Vec<Vec<(String, String)>> = sweep
+        .points
+        .iter()
+        .map(|p| {
+            point_row(
+                p,
+                &out_dir.join(&p.label),
+                errors.get(&p.label).map(|s| s.as_str()),
+            )
+        })
+        .collect();
+    assemble(sweep, &rows)
 }
