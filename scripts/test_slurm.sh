@@ -71,10 +71,10 @@ cat >"$WORK/speeds.ron" <<'EOF'
 EOF
 
 # the job array
-"$GRAINS" sweep "$WORK/speeds.ron" --out "$WORK/slurm" --slurm --time 00:05:00 --partition debug
+"$GRAINS" sweep "$WORK/speeds.ron" --out "$WORK/slurm" --slurm --time 00:05:00 --partition debug --max-running 2
 SCRIPT="$WORK/slurm/sweep.sbatch"
 [ -f "$SCRIPT" ] || fail "no $SCRIPT"
-grep -q '^#SBATCH --array=0-2$' "$SCRIPT" || fail "the script does not hold a 3-task array"
+grep -q "^#SBATCH --array=0-2%2$" "$SCRIPT" || fail "the script does not hold a 3-task array"
 for p in speed=0.5 speed=1.0 speed=1.5; do
 	[ -f "$WORK/slurm/$p/scenario.ron" ] || fail "no scenario for point $p"
 done

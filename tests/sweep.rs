@@ -746,13 +746,14 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
         time: "00:05:00".into(),
         binary: PathBuf::from(env!("CARGO_BIN_EXE_grains")),
         extra: vec!["--mem=100M".into()],
+        max_running: Some(1),
     };
     let w = sweep::slurm::write(&sw, &out, &opts).unwrap();
     assert_eq!(w.tasks, 2);
     assert_eq!(w.labels, ["speed=1.0", "speed=1.5"]);
     let script = std::fs::read_to_string(&w.script).unwrap();
     for line in [
-        "#SBATCH --array=0-1",
+        "#SBATCH --array=0-1%1\n",
         "#SBATCH --cpus-per-task=1",
         "#SBATCH --time=00:05:00",
         "#SBATCH --partition=debug",

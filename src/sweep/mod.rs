@@ -632,6 +632,7 @@ pub fn command(
                 })?,
             },
             extra: args.sbatch.clone(),
+            max_running: args.max_running,
         };
         let w = slurm::write(&sweep, &out, &o)?;
         eprintln!(
@@ -697,6 +698,9 @@ pub struct SweepArgs {
     /// The grains binary the tasks run (default: this one), made absolute.
     #[arg(long, requires = "slurm")]
     pub binary: Option<std::path::PathBuf>,
+    /// At most this many array tasks at once (#SBATCH --array=0-N%M).
+    #[arg(long, requires = "slurm")]
+    pub max_running: Option<usize>,
     /// Extra #SBATCH lines, e.g. --sbatch "--mem=2G" (repeatable).
     #[arg(long, requires = "slurm")]
     pub sbatch: Vec<String>,

@@ -18,6 +18,8 @@ pub struct SlurmOptions {
     pub binary: PathBuf,
     /// Extra `#SBATCH` options, each written as `#SBATCH <option>`.
     pub extra: Vec<String>,
+    /// At most this many tasks at once (`--array=0-N%M`).
+    pub max_running: Option<usize>,
 }
 
 /// What [`write`] wrote.
@@ -48,8 +50,9 @@ pub fn script(name: &str, dir: &Path, labels: &[String], o: &SlurmOptions) -> St
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!("#SBATCH --job-name=grains_{name}\n"));
     s.push_str(&format!(
-        "#SBATCH --array=0-{}\n",
-        labels.len().saturating_sub(1)
+        "#SBATCH --array=0-{}{}\n",
+        labels.len().saturating_sub(1),
+        o.max_running.map(|m| format!("%{m}")).unwrap_or_default()
     ));
     s.push_str("#SBATCH --ntasks=1\n#SBATCH --cpus-per-task=1\n");
     s.push_str(&format!("#SBATCH --time={}\n", o.time));
