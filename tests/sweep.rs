@@ -186,6 +186,9 @@ fn labels_stay_unique_and_readable() {
     for p in &sw.points {
         assert!(!p.label.contains('/'), "{}", p.label);
     }
+    // a sweep name that needs escaping in RON still names the points
+    let sw = expand(r#"(name: "q\"b", base: "small_cell.ron", vary: [("seed", [1])])"#).unwrap();
+    assert_eq!(sw.points[0].scenario.scenario.name, "q\"b_seed=1");
     // equal labels get the point index appended
     let sw = expand(r#"(base: "small_cell.ron", vary: [("name", ["x y", "x,y"])])"#).unwrap();
     assert_eq!(sw.points[0].label, "name=x_y-0");

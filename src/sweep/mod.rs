@@ -501,7 +501,8 @@ pub fn from_str(
     }
     let mut points = Vec::with_capacity(combos.len());
     for (c, label) in combos.iter().zip(labels) {
-        let point_name = format!("\"{}_{}\"", name, label.replace('"', ""));
+        // a RON string, escaped
+        let point_name = ron::to_string(&format!("{name}_{label}")).expect("a string serialises");
         let mut text =
             if set.iter().any(|s| s.field == "name") || vary.iter().any(|v| v.field == "name") {
                 common.clone()
