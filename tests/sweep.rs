@@ -186,6 +186,9 @@ fn labels_stay_unique_and_readable() {
     for p in &sw.points {
         assert!(!p.label.contains('/'), "{}", p.label);
     }
+    // a sweep name that needs escaping in RON still names the points
+    let sw = expand(r#"(name: "q\"b", base: "small_cell.ron", vary: [("seed", [1])])"#).unwrap();
+    assert_eq!(sw.points[0].scenario.scenario.name, "q\"b_seed=1");
     // equal labels get the point index appended
     let sw = expand(r#"(base: "small_cell.ron", vary: [("name", ["x y", "x,y"])])"#).unwrap();
     assert_eq!(sw.points[0].label, "name=x_y-0");
@@ -746,13 +749,14 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
         time: "00:05:00".into(),
         binary: PathBuf::from(env!("CARGO_BIN_EXE_grains")),
         extra: vec!["--mem=100M".into()],
+        max_running: Some(1),
     };
     let w = sweep::slurm::write(&sw, &out, &opts).unwrap();
     assert_eq!(w.tasks, 2);
     assert_eq!(w.labels, ["speed=1.0", "speed=1.5"]);
     let script = std::fs::read_to_string(&w.script).unwrap();
     for line in [
-        "#SBATCH --array=0-1",
+        "#SBATCH --array=0-1%1\n",
         "#SBATCH --cpus-per-task=1",
         "#SBATCH --time=00:05:00",
         "#SBATCH --partition=debug",

@@ -501,7 +501,8 @@ pub fn from_str(
     }
     let mut points = Vec::with_capacity(combos.len());
     for (c, label) in combos.iter().zip(labels) {
-        let point_name = format!("\"{}_{}\"", name, label.replace('"', ""));
+        // a RON string, escaped
+        let point_name = ron::to_string(&format!("{name}_{label}")).expect("a string serialises");
         let mut text =
             if set.iter().any(|s| s.field == "name") || vary.iter().any(|v| v.field == "name") {
                 common.clone()
@@ -632,6 +633,7 @@ pub fn command(
                 })?,
             },
             extra: args.sbatch.clone(),
+            max_running: args.max_running,
         };
         let w = slurm::write(&sweep, &out, &o)?;
         eprintln!(
@@ -697,6 +699,9 @@ pub struct SweepArgs {
     /// The grains binary the tasks run (default: this one), made absolute.
     #[arg(long, requires = "slurm")]
     pub binary: Option<std::path::PathBuf>,
+    /// At most this many array tasks at once (#SBATCH --array=0-N%M).
+    #[arg(long, requires = "slurm")]
+    pub max_running: Option<usize>,
     /// Extra #SBATCH lines, e.g. --sbatch "--mem=2G" (repeatable).
     #[arg(long, requires = "slurm")]
     pub sbatch: Vec<String>,
