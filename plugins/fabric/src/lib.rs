@@ -98,8 +98,9 @@ pub fn principal(fxx: f64, fxz: f64, fzz: f64) -> (f64, f64) {
     (a, th)
 }
 
-/// The fabric observable.
-#[derive(Resource, Debug)]
+/// The fabric observable. Its sums are kept in checkpoints (key `fabric`),
+/// so a resumed run continues the same averages.
+#[derive(Resource, Debug, Serialize, Deserialize)]
 pub struct Fabric {
     /// Settings.
     pub spec: FabricSpec,
@@ -111,6 +112,7 @@ pub struct Fabric {
     pub blocks: Blocks,
     /// Contacts that fell outside the bins, over all samples.
     pub outside: u64,
+    #[serde(skip)]
     out: Option<PathBuf>,
 }
 
@@ -126,6 +128,18 @@ impl Fabric {
             outside: 0,
             out,
         }
+    }
+
+    /// Checkpoint restore: take the saved sums, keep this run's folder (the
+    /// value replaced has no folder then, so dropping it writes nothing).
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        if saved.bins != cur.bins || saved.spec != cur.spec {
+            return Err("the fabric settings differ from the checkpoint's".into());
+        }
+        let out = cur.out.take();
+        *cur = saved;
+        cur.out = out;
+        Ok(())
     }
 
     /// The centre of bin `k`, from the cell centre.
@@ -277,6 +291,7 @@ impl SimPlugin for FabricPlugin {
             .half_height
             .unwrap_or(0.5 * b.derived.gap_estimate + b.derived.d_max);
         b.insert_resource(Fabric::new(self.0, h, b.out_dir.clone()));
+        b.persist_with::<Fabric>("fabric", Fabric::restore)?;
         b.add_system(StepSet::Observe, fabric_system);
         Ok(())
     }
