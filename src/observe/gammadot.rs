@@ -102,6 +102,22 @@ impl CellList {
             n => ([(cx + n - 1) % n, cx, (cx + 1) % n], 3),
         }
     }
+
+    /// Call `f(j)` for every slot of the 3 × 3 cells around position `p`.
+    #[inline(always)]
+    fn for_each_near(&self, p: glam::DVec2, mut f: impl FnMut(usize)) {
+        let cx = ((p.x / self.cw) as usize).min(self.nx - 1);
+        let cz = (((p.y - self.z0) / self.ch) as usize).min(self.nz - 1);
+        let (cols, ncol) = self.columns(cx);
+        for czn in cz.saturating_sub(1)..=(cz + 1).min(self.nz - 1) {
+            for &cxn in &cols[..ncol] {
+                let c = czn * self.nx + cxn;
+                for &j in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+                    f(j as usize);
+                }
+            }
+        }
+    }
 }
 
 /// Γ̇ at every slot into `out` (NaN for glued grains and grains without a
@@ -115,11 +131,6 @@ impl CellList {
 pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, out: &mut [f64]) {
     let inv2d2 = 0.5 / (delta * delta);
     let rc2 = rc * rc;
-    let cell_of = |p: glam::DVec2| {
-        let cx = ((p.x / cells.cw) as usize).min(cells.nx - 1);
-        let cz = (((p.y - cells.z0) / cells.ch) as usize).min(cells.nz - 1);
-        (cx, cz)
-    };
     if rayon::current_num_threads() == 1 || out.len() <= 4096 {
         let n = out.len();
         let mut den = vec![0.0; n];
@@ -128,36 +139,28 @@ pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, 
             let free_i = st.body[i] == FREE;
             let pi = st.pos[i];
             let ui = st.vel[i].x;
-            let (cx, cz) = cell_of(pi);
-            let (cols, ncol) = cells.columns(cx);
-            for czn in cz.saturating_sub(1)..=(cz + 1).min(cells.nz - 1) {
-                for &cxn in &cols[..ncol] {
-                    let c = czn * cells.nx + cxn;
-                    for &j in &cells.items[cells.start[c] as usize..cells.start[c + 1] as usize] {
-                        let j = j as usize;
-                        let free_j = st.body[j] == FREE;
-                        if j <= i || !(free_i || free_j) {
-                            continue;
-                        }
-                        let d = st.min_image(st.pos[j] - pi);
-                        let r2 = d.length_squared();
-                        if r2 >= rc2 {
-                            continue;
-                        }
-                        let w = (-r2 * inv2d2).exp();
-                        let a = (st.vel[j].x - ui) * d.y * w;
-                        let b = d.y * d.y * w;
-                        if free_i {
-                            out[i] += a;
-                            den[i] += b;
-                        }
-                        if free_j {
-                            out[j] += a;
-                            den[j] += b;
-                        }
-                    }
+            cells.for_each_near(pi, |j| {
+                let free_j = st.body[j] == FREE;
+                if j <= i || !(free_i || free_j) {
+                    return;
                 }
-            }
+                let d = st.min_image(st.pos[j] - pi);
+                let r2 = d.length_squared();
+                if r2 >= rc2 {
+                    return;
+                }
+                let w = (-r2 * inv2d2).exp();
+                let a = (st.vel[j].x - ui) * d.y * w;
+                let b = d.y * d.y * w;
+                if free_i {
+                    out[i] += a;
+                    den[i] += b;
+                }
+                if free_j {
+                    out[j] += a;
+                    den[j] += b;
+                }
+            });
         }
         for (k, (o, &dk)) in out.iter_mut().zip(&den).enumerate() {
             *o = if st.body[k] == FREE && dk > 0.0 {
@@ -175,28 +178,20 @@ pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, 
         }
         let pi = st.pos[i];
         let ui = st.vel[i].x;
-        let (cx, cz) = cell_of(pi);
-        let (cols, ncol) = cells.columns(cx);
         let (mut num, mut den) = (0.0, 0.0);
-        for czn in cz.saturating_sub(1)..=(cz + 1).min(cells.nz - 1) {
-            for &cxn in &cols[..ncol] {
-                let c = czn * cells.nx + cxn;
-                for &j in &cells.items[cells.start[c] as usize..cells.start[c + 1] as usize] {
-                    let j = j as usize;
-                    if j == i {
-                        continue;
-                    }
-                    let d = st.min_image(st.pos[j] - pi);
-                    let r2 = d.length_squared();
-                    if r2 >= rc2 {
-                        continue;
-                    }
-                    let w = (-r2 * inv2d2).exp();
-                    num += (st.vel[j].x - ui) * d.y * w;
-                    den += d.y * d.y * w;
-                }
+        cells.for_each_near(pi, |j| {
+            if j == i {
+                return;
             }
-        }
+            let d = st.min_image(st.pos[j] - pi);
+            let r2 = d.length_squared();
+            if r2 >= rc2 {
+                return;
+            }
+            let w = (-r2 * inv2d2).exp();
+            num += (st.vel[j].x - ui) * d.y * w;
+            den += d.y * d.y * w;
+        });
         *o = if den > 0.0 { num / den } else { f64::NAN };
     };
     out.par_chunks_mut(1024).enumerate().for_each(|(c, ch)| {
