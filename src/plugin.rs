@@ -23,7 +23,7 @@
 use crate::checkpoint::{Persisted, check_fn, component_fns, resource_fns};
 use crate::error::GrainsError;
 use crate::scenario::{Derived, Scenario};
-use crate::schedule::StepSet;
+use crate::schedule::{Slot, StepSet};
 use bevy_ecs::component::Mutable;
 use bevy_ecs::prelude::*;
 use bevy_ecs::query::QueryFilter;
@@ -113,13 +113,23 @@ impl SimBuilder<'_> {
             .contains_resource::<crate::observe::energy::EnergyBudget>()
     }
 
-    /// Add a system to a set. Systems within one set run in the order added.
+    /// Add a system to a set. Systems within one set run in the order added
+    /// (each after the one added before it, see [`Slot`]).
     pub fn add_system<M, S>(&mut self, set: StepSet, system: S) -> &mut Self
     where
         S: IntoScheduleConfigs<ScheduleSystem, M> + 'static,
     {
         let name = short_type_name(std::any::type_name::<S>());
-        let configs: ScheduleConfigs<ScheduleSystem> = system.into_configs().in_set(set);
+        // the k-th system of this set runs after the (k−1)-th: without the
+        // explicit order the executor's topological sort may reorder the
+        // systems of a set whenever systems are added anywhere else
+        let label = format!("{set:?}");
+        let k = self.systems.iter().filter(|s| s.set == label).count() as u32;
+        let mut configs: ScheduleConfigs<ScheduleSystem> =
+            system.into_configs().in_set(set).in_set(Slot(set, k));
+        if k > 0 {
+            configs = configs.after(Slot(set, k - 1));
+        }
         self.schedule.add_systems(configs);
         self.systems.push(SystemInfo {
             set: format!("{set:?}"),

@@ -21,6 +21,13 @@ pub enum StepSet {
     Observe,
 }
 
+/// The place of one system within its [`StepSet`]: the `k`-th system a
+/// scenario's plugins added to that set. Each slot runs after the previous
+/// one, so the order within a set is the order of `add_system` calls and
+/// does not change when other systems (an observable) are added elsewhere.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Slot(pub StepSet, pub u32);
+
 impl StepSet {
     /// All sets, in execution order.
     pub const ALL: [StepSet; 7] = [

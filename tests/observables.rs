@@ -801,3 +801,66 @@ fn gammadot_serial_pairs_match_parallel_scans() {
         }
     }
 }
+
+/// Observables do not touch the physics: small frictional cells, with and
+/// without buffer forces and a micro-rheometer, give the same trajectory,
+/// bit for bit, with only the time series as with more observables on
+/// (rheology alone; every observable: profiles, rheology, Γ̇, energy budget,
+/// snapshots). Before the systems of a set were ordered explicitly, adding
+/// an observable could swap the wall force sum and the servo (a one-step lag
+/// of the servo) and change the run.
+#[test]
+fn observables_do_not_change_the_trajectory() {
+    let base = r#"(
+        grains: (count: 160), cell: (width: 10.0), contact: (stiffness: 2e3),
+        walls: (speed: 1.0), run: (warmup_strain: 0.1, strain: 0.3),
+        forcing: [FORCING],
+        observables: [OBS],
+    )"#;
+    let bits = |src: &str| {
+        let sim = run_cell(src, None);
+        let st = sim.store();
+        assert!(st.len() > 100);
+        let mut v: Vec<u64> = Vec::new();
+        for k in 0..st.len() {
+            v.extend(
+                [
+                    st.pos[k].x,
+                    st.pos[k].y,
+                    st.vel[k].x,
+                    st.vel[k].y,
+                    st.omega[k],
+                ]
+                .map(f64::to_bits),
+            );
+        }
+        (v, sim.clock().step)
+    };
+    for forcing in [
+        "",
+        "BufferLayers(amplitude: 0.2, thickness: 3.0, sigma: 1.0), \
+         MicroRheometer(amplitude: 0.05, half_height: 2.0, width: 1.0)",
+    ] {
+        let cell = base.replace("FORCING", forcing);
+        let (a, na) = bits(&cell.replace("OBS", "TimeSeries(every: 10)"));
+        for obs in [
+            "TimeSeries(every: 10), Rheology(every: 3, mu_c: 0.3)",
+            "TimeSeries(every: 10), Profiles(every: 7), EnergyBudget(every: 5), \
+             Rheology(every: 3, mu_c: 0.3), ShearRateField(every: 4), \
+             Snapshots(every: 50, formats: [Vtk])",
+        ] {
+            let (b, nb) = bits(&cell.replace("OBS", obs));
+            assert_eq!(
+                na, nb,
+                "step counts differ with [{obs}], forcing [{forcing}]"
+            );
+            let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            assert_eq!(
+                differ,
+                0,
+                "{differ} of {} state words differ with [{obs}], forcing [{forcing}]",
+                a.len()
+            );
+        }
+    }
+}
