@@ -77,7 +77,7 @@ fn read_points(file: &PathBuf, what: &str) -> Result<Vec<(f64, f64, Option<f64>)
 pub fn run(cmd: TheoryCmd) -> Result<(), GrainsError> {
     match cmd {
         TheoryCmd::MicroRheometer { nu, yb, ym, hm, hb } => {
-            let nl = NonLocal { nu };
+            let nl = NonLocal::linear(nu);
             let bad = |field: &str, v: f64| GrainsError::Invalid {
                 origin: "command line".into(),
                 field: field.into(),
@@ -122,19 +122,28 @@ pub fn run(cmd: TheoryCmd) -> Result<(), GrainsError> {
         }
         TheoryCmd::FitLocal { file } => {
             let pts = read_points(&file, "I, mu")?;
-            let (law, chi2) =
-                super::fit_local_rheology(&pts).ok_or_else(|| GrainsError::Invalid {
-                    origin: file.display().to_string(),
-                    field: "I".into(),
-                    position: Default::default(),
-                    message: "needs at least 3 points with I > 0".into(),
-                })?;
+            let bad = || GrainsError::Invalid {
+                origin: file.display().to_string(),
+                field: "I".into(),
+                position: Default::default(),
+                message: "needs at least 3 points with I > 0".into(),
+            };
+            let f = super::fit::fit_local(&pts).ok_or_else(bad)?;
+            let lin = super::fit::fit_linear_rheology(&pts).ok_or_else(bad)?;
             println!(
-                "mu_c={:.6} mu_2={:.6} I_0={:.6e} chi2_per_dof={chi2:.4} points={}",
-                law.mu_c,
-                law.mu_2,
-                law.i0,
+                "mu_c={:.6} mu_c_err={:.2e} mu_2={:.6} mu_2_err={:.2e} I_0={:.6e} I_0_err={:.2e} chi2_per_dof={:.4} points={}",
+                f.law.mu_c,
+                f.errors[0],
+                f.law.mu_2,
+                f.errors[1],
+                f.law.i0,
+                f.errors[2],
+                f.chi2_dof,
                 pts.len()
+            );
+            println!(
+                "linear: mu_c={:.6} mu_c_err={:.2e} b={:.6} b_err={:.2e} chi2_per_dof={:.4}",
+                lin.mu_c, lin.mu_c_err, lin.b, lin.b_err, lin.chi2_dof
             );
             Ok(())
         }

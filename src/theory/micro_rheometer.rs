@@ -18,6 +18,31 @@ pub struct MicroRheometer {
 }
 
 impl MicroRheometer {
+    /// The problem for yield parameters Y_b, Y_m (|Y| < 1) under a
+    /// non-local correction: ℓ_b = ℓ(Y_b), ℓ_m = ℓ(Y_m). None at or above yield.
+    pub fn from_yield(
+        nl: &super::NonLocal,
+        y_b: f64,
+        y_m: f64,
+        h_m: f64,
+        h_b: f64,
+    ) -> Option<Self> {
+        Some(Self {
+            h_m,
+            h_b,
+            ell_b: nl.relaxation_length(y_b)?,
+            ell_m: nl.relaxation_length(y_m)?,
+        })
+    }
+
+    /// γ̇_m / γ̇_B with γ̇_B = γ̇_b e^{−H_b/ℓ_b}, in the limit H_b ≫ ℓ_b: the
+    /// collapsed response 2 / [cosh(H_m/ℓ_m) + (ℓ_b/ℓ_m) sinh(H_m/ℓ_m)],
+    /// independent of H_b.
+    pub fn collapsed_response(&self) -> f64 {
+        let x = self.h_m / self.ell_m;
+        2.0 / (x.cosh() + self.ell_b / self.ell_m * x.sinh())
+    }
+
     /// γ̇_b / |γ̇_m| for finite H_b (the supplement's full expression).
     pub fn ratio(&self) -> f64 {
         let (lm, lb) = (self.ell_m, self.ell_b);
@@ -95,5 +120,27 @@ mod tests {
             ell_m: 2.5,
         };
         assert!((mr.ratio() - (10.0f64 / 2.5).cosh()).abs() < 1e-9 * mr.ratio());
+    }
+
+    #[test]
+    fn collapsed_response_is_independent_of_hb() {
+        let nl = crate::theory::NonLocal::linear(8.0);
+        let a = MicroRheometer::from_yield(&nl, 0.9, -0.5, 5.0, 40.0).unwrap();
+        let b = MicroRheometer { h_b: 80.0, ..a };
+        for m in [a, b] {
+            let want = m.collapsed_response();
+            let got = (m.h_b / m.ell_b).exp() / m.ratio_far();
+            assert!((got / want - 1.0).abs() < 1e-12);
+            // the full ratio agrees once H_b ≫ ℓ_b (e^{−2H_b/ℓ_b} corrections)
+            let full = (m.h_b / m.ell_b).exp() / m.ratio();
+            assert!((full / want - 1.0).abs() < 1e-3, "{full} vs {want}");
+        }
+        assert_eq!(a.collapsed_response(), b.collapsed_response());
+        // symmetric in the sign of Y_m, monotone towards yield
+        let c = MicroRheometer::from_yield(&nl, 0.9, 0.5, 5.0, 40.0).unwrap();
+        assert_eq!(a.collapsed_response(), c.collapsed_response());
+        let d = MicroRheometer::from_yield(&nl, 0.9, -0.8, 5.0, 40.0).unwrap();
+        assert!(d.collapsed_response() > a.collapsed_response());
+        assert!(MicroRheometer::from_yield(&nl, 1.0, 0.5, 5.0, 40.0).is_none());
     }
 }

@@ -9,6 +9,7 @@
 //! ℓ = d / √(χ⁻¹(1 − |Y|)) = d √(ν / (1 − |Y|)) for the linear χ.
 
 pub mod command;
+pub mod fit;
 pub mod micro_rheometer;
 pub mod solver;
 
@@ -45,84 +46,67 @@ impl LocalRheology {
 }
 
 /// Calibrate the local law from simple-shear measurements (I_k, μ_k[, σ_k]):
-/// for each I_0 on a fine logarithmic grid the law is linear in (μ_c, μ_2 −
-/// μ_c), solved by weighted least squares; the I_0 of least χ² wins. Returns
+/// see [`fit::fit_local`] (which also gives the parameter errors). Returns
 /// the law and its χ² per degree of freedom (None with fewer than 3 points).
 pub fn fit_local_rheology(points: &[(f64, f64, Option<f64>)]) -> Option<(LocalRheology, f64)> {
-    let pts: Vec<_> = points
-        .iter()
-        .filter(|p| p.0 > 0.0 && p.0.is_finite() && p.1.is_finite())
-        .collect();
-    if pts.len() < 3 {
-        return None;
-    }
-    let mut best: Option<(LocalRheology, f64)> = None;
-    for k in 0..=400 {
-        let i0 = 10f64.powf(-4.0 + 6.0 * k as f64 / 400.0);
-        // μ = a + b s, s = I/(I + I0)
-        let (mut sw, mut ss, mut sss, mut sm, mut ssm) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &&(i, mu, e) in &pts {
-            let w = e.map(|e| 1.0 / (e * e)).unwrap_or(1.0);
-            let sv = i / (i + i0);
-            sw += w;
-            ss += w * sv;
-            sss += w * sv * sv;
-            sm += w * mu;
-            ssm += w * sv * mu;
-        }
-        let det = sw * sss - ss * ss;
-        if det.abs() < 1e-300 {
-            continue;
-        }
-        let b = (sw * ssm - ss * sm) / det;
-        let a = (sm - b * ss) / sw;
-        let law = LocalRheology {
-            mu_c: a,
-            mu_2: a + b,
-            i0,
-        };
-        let chi2: f64 = pts
-            .iter()
-            .map(|&&(i, mu, e)| {
-                let w = e.map(|e| 1.0 / (e * e)).unwrap_or(1.0);
-                w * (mu - law.mu(i)).powi(2)
-            })
-            .sum::<f64>()
-            / (pts.len() as f64 - 3.0).max(1.0);
-        if best.is_none_or(|(_, c)| chi2 < c) {
-            best = Some((law, chi2));
-        }
-    }
-    best
+    fit::fit_local(points).map(|f| (f.law, f.chi2_dof))
 }
 
-/// The non-local correction χ(κ) ≈ ν κ, linear near the yield condition.
+/// The non-local correction χ(κ) = ν κ + ν₂ κ|κ|: linear near the yield
+/// condition (ν₂ = 0 is the letter's χ ≈ ν κ), with an optional quadratic
+/// term calibrated from measured relaxation lengths further from it
+/// ([`fit::fit_chi`]). Odd in κ, so above yield (1 − |Y| < 0) χ⁻¹ is the
+/// mirror image.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NonLocal {
     /// The coefficient ν (≈ 8 in Bouzid et al. 2013).
     pub nu: f64,
+    /// The quadratic coefficient ν₂ (0: linear χ).
+    pub nu2: f64,
 }
 
 impl NonLocal {
-    /// χ(κ).
-    pub fn chi(&self, kappa: f64) -> f64 {
-        self.nu * kappa
+    /// The linear χ(κ) = ν κ.
+    pub fn linear(nu: f64) -> Self {
+        Self { nu, nu2: 0.0 }
     }
 
-    /// χ⁻¹(x).
+    /// χ(κ).
+    pub fn chi(&self, kappa: f64) -> f64 {
+        self.nu * kappa + self.nu2 * kappa * kappa.abs()
+    }
+
+    /// χ⁻¹(x): the κ ≥ 0 branch continuous with x/ν for x ≥ 0, mirrored for
+    /// x < 0. NaN where the quadratic has no real inverse (ν₂ < 0 beyond the
+    /// maximum of χ).
     pub fn chi_inv(&self, x: f64) -> f64 {
-        x / self.nu
+        let (s, a) = (x.signum(), x.abs());
+        if self.nu2 == 0.0 {
+            return x / self.nu;
+        }
+        let disc = self.nu * self.nu + 4.0 * self.nu2 * a;
+        if disc < 0.0 {
+            return f64::NAN;
+        }
+        // (−ν + √disc)/(2ν₂) written without cancellation
+        s * 2.0 * a / (self.nu + disc.sqrt())
     }
 
     /// The relaxation length ℓ(Y) = d / √(χ⁻¹(1 − |Y|)) for |Y| < 1, in d.
     /// None at or above yield, where the linearised solution is not a relaxation.
     pub fn relaxation_length(&self, y: f64) -> Option<f64> {
         let x = 1.0 - y.abs();
-        if x > 0.0 && self.nu > 0.0 {
-            Some(1.0 / self.chi_inv(x).sqrt())
+        let k = self.chi_inv(x);
+        if x > 0.0 && self.nu > 0.0 && k > 0.0 {
+            Some(1.0 / k.sqrt())
         } else {
             None
         }
+    }
+
+    /// The ν-limit of ℓ near yield: d √ν |1 − |Y||^(−1/2) (any Y ≠ ±1).
+    pub fn relaxation_length_near_yield(&self, y: f64) -> f64 {
+        (self.nu / (1.0 - y.abs()).abs()).sqrt()
     }
 }
 
@@ -212,7 +196,7 @@ mod tests {
 
     #[test]
     fn relaxation_length_diverges_at_yield() {
-        let nl = NonLocal { nu: 8.0 };
+        let nl = NonLocal::linear(8.0);
         assert!((nl.relaxation_length(0.0).unwrap() - 8f64.sqrt()).abs() < 1e-12);
         // ℓ ∝ (1 − |Y|)^(-1/2): halving the distance to yield multiplies ℓ by √2
         let (a, b) = (
@@ -229,7 +213,7 @@ mod tests {
     fn nu_is_recovered_from_noisy_lengths() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let nl = NonLocal { nu: 8.0 };
+        let nl = NonLocal::linear(8.0);
         let pts: Vec<(f64, f64, Option<f64>)> = [0.3, 0.5, 0.7, 0.8, 0.9, 0.95]
             .iter()
             .map(|&y| {
@@ -242,5 +226,40 @@ mod tests {
         assert!((nu - 8.0).abs() < 0.4, "ν = {nu} ± {err}");
         assert!(err > 0.0 && err < 0.5);
         assert!(calibrate_nu(&[(1.2, 3.0, None)]).is_none());
+    }
+
+    #[test]
+    fn quadratic_chi_inverts_and_tends_to_the_nu_limit() {
+        let nl = NonLocal { nu: 8.0, nu2: 5.0 };
+        for k in [-0.3, -0.01, 0.0, 1e-4, 0.02, 0.1, 1.0] {
+            assert!(
+                (nl.chi_inv(nl.chi(k)) - k).abs() < 1e-12 * (1.0 + k.abs()),
+                "κ = {k}"
+            );
+        }
+        // near yield the quadratic term fades: ℓ → d√ν |1 − Y|^(−1/2)
+        let y = 1.0 - 1e-6;
+        let (l, lim) = (
+            nl.relaxation_length(y).unwrap(),
+            nl.relaxation_length_near_yield(y),
+        );
+        assert!((l / lim - 1.0).abs() < 1e-6, "{l} vs {lim}");
+        // far from yield it departs from the limit: ν₂ > 0 makes χ⁻¹ smaller, ℓ longer
+        let (l0, lim0) = (
+            nl.relaxation_length(0.0).unwrap(),
+            nl.relaxation_length_near_yield(0.0),
+        );
+        assert!(l0 > 1.02 * lim0, "{l0} vs {lim0}");
+        // a negative ν₂ has no inverse beyond the maximum of χ
+        let neg = NonLocal {
+            nu: 8.0,
+            nu2: -20.0,
+        }; // χ peaks at 0.8
+        assert!(neg.chi_inv(100.0).is_nan());
+        assert_eq!(neg.relaxation_length(0.0), None);
+        assert!(
+            NonLocal::linear(8.0).relaxation_length_near_yield(-0.5)
+                == NonLocal::linear(8.0).relaxation_length(0.5).unwrap()
+        );
     }
 }
