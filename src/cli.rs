@@ -53,6 +53,8 @@ enum Cmd {
         #[command(subcommand)]
         what: crate::theory::command::TheoryCmd,
     },
+    /// Make a figure of Bouzid et al. (2015): run what it needs and draw it with the theory over the data.
+    Figure(crate::figure::FigureArgs),
     /// Studies of the numerics: `study accuracy SCENARIO` (accuracy against cost).
     Study {
         /// Which study.
@@ -220,6 +222,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
         }
         Cmd::Study { what } => crate::study::command(what, registry),
         Cmd::Theory { what } => crate::theory::command::run(what),
+        Cmd::Figure(a) => crate::figure::command(a),
         Cmd::Bench {
             scenario,
             steps,

@@ -16,6 +16,7 @@ pub mod clock;
 pub mod contact;
 pub mod core_plugins;
 pub mod error;
+pub mod figure;
 pub mod forcing;
 pub mod integrate;
 pub mod observe;

@@ -1,0 +1,343 @@
+//! `grains figure NAME [--quick] [--out DIR] [--jobs N] [--calibration DIR]`:
+//! one command per figure of Bouzid et al. (2015) that runs what the figure
+//! needs and draws it — a PNG and the CSV of what is drawn — with the
+//! non-local theory over the data and no adjustable parameter.
+//!
+//! Each figure's runs are a point set `scenarios/figures/NAME.ron` (see
+//! [`plan`]); they go to `OUT/NAME/runs/RUN/` (normal run folders) and are
+//! reused when already complete for the same scenario. `--quick` applies the
+//! point set's reduction (small cells, short strains) and defaults the
+//! output tree to `runs/figures-quick` instead of `runs/figures`.
+//!
+//! Calibration: μ_c (and the μ(I) law) come from `OUT/calibration/
+//! calibration_numbers.csv`, ν (and the calibrated χ) from
+//! `OUT/ell/ell_numbers.csv`. A figure that needs them and does not find
+//! them in its output tree makes those figures first, in the same tree;
+//! with `--calibration DIR` they are read from the tree `DIR` instead
+//! (an error if missing there). `fig1`, `ell`, `fig2` and `fig3` need μ_c;
+//! `fig2` and `fig3` also need ν; `calibration` and `fig4` need nothing.
+
+pub mod calibration;
+pub mod data;
+pub mod draw;
+pub mod ell;
+pub mod fig1;
+pub mod fig2;
+pub mod fig3;
+pub mod fig4;
+pub mod plan;
+pub mod runner;
+
+use crate::error::GrainsError;
+use crate::theory::{LocalRheology, NonLocal};
+use data::Numbers;
+use plan::Plan;
+use runner::RunOutcome;
+use std::path::{Path, PathBuf};
+
+/// The figures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FigureName {
+    /// δZ(z), frictionless and frictional, two Y_b, with A cosh(z/ξ) fits.
+    Fig1,
+    /// ℓ(Y_b) with the |1 − Y_b|^(−1/2) fit: ν and the calibration of χ.
+    Ell,
+    /// The micro-rheometer cell: Y(z), u(z), γ̇(z) with the 1D solver.
+    Fig2,
+    /// γ̇_m against Y_m: linearity in γ̇_b, collapse with γ̇_B for several H_b.
+    Fig3,
+    /// Γ̇ space-time diagrams, PDFs of ⟨Γ̇⟩ and δΓ̇, hard and soft grains.
+    Fig4,
+    /// Simple-shear calibration of μ(I), φ(I), Z(I), frictional and frictionless.
+    Calibration,
+}
+
+impl FigureName {
+    /// The name used for files and folders.
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureName::Fig1 => "fig1",
+            FigureName::Ell => "ell",
+            FigureName::Fig2 => "fig2",
+            FigureName::Fig3 => "fig3",
+            FigureName::Fig4 => "fig4",
+            FigureName::Calibration => "calibration",
+        }
+    }
+}
+
+/// The command line of `grains figure`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FigureArgs {
+    /// Which figure.
+    #[arg(value_enum)]
+    pub name: FigureName,
+    /// Reduced runs (small cells, short strains): a minute or two per figure on one core.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output tree (default runs/figures, or runs/figures-quick with --quick).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Runs at a time (one thread each).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Read μ_c and ν from this output tree (its calibration/ and ell/) instead of making them.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Folder of the point sets.
+    #[arg(long, default_value = "scenarios/figures")]
+    pub plans: PathBuf,
+    /// Print the planned runs and their cost (grains × steps) without running anything.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// How to make a figure.
+pub struct FigureOptions {
+    /// Output tree.
+    pub out: PathBuf,
+    /// Reduced runs.
+    pub quick: bool,
+    /// Runs at a time.
+    pub jobs: usize,
+    /// Calibration tree to read from (None: the output tree, made if missing).
+    pub calibration: Option<PathBuf>,
+    /// Folder of the point sets.
+    pub plans: PathBuf,
+    /// Progress messages.
+    pub log: Box<dyn Fn(&str) + Sync>,
+}
+
+impl FigureOptions {
+    /// Options from the command line.
+    pub fn from_args(a: &FigureArgs) -> Self {
+        FigureOptions {
+            out: a.out.clone().unwrap_or_else(|| {
+                PathBuf::from(if a.quick {
+                    "runs/figures-quick"
+                } else {
+                    "runs/figures"
+                })
+            }),
+            quick: a.quick,
+            jobs: a.jobs.max(1),
+            calibration: a.calibration.clone(),
+            plans: a.plans.clone(),
+            log: Box::new(|m| eprintln!("grains figure: {m}")),
+        }
+    }
+}
+
+/// What a figure produced.
+#[derive(Debug, Clone)]
+pub struct FigureOutput {
+    /// The figure's folder.
+    pub dir: PathBuf,
+    /// The PNG.
+    pub png: PathBuf,
+    /// The CSV files of what is drawn.
+    pub csv: Vec<PathBuf>,
+    /// The numbers (also in `NAME_numbers.csv`).
+    pub numbers: Numbers,
+    /// The runs.
+    pub runs: Vec<RunOutcome>,
+}
+
+/// The calibrated constants a figure draws its theory with.
+#[derive(Debug, Clone, Copy)]
+pub struct Calibration {
+    /// μ_c of frictional grains.
+    pub mu_c_frictional: f64,
+    /// μ_c of frictionless grains.
+    pub mu_c_frictionless: f64,
+    /// The μ(I) law of frictional grains.
+    pub law_frictional: LocalRheology,
+}
+
+impl Calibration {
+    /// μ_c for grains of Coulomb coefficient μ_p.
+    pub fn mu_c(&self, mu_p: f64) -> f64 {
+        if mu_p > 0.0 {
+            self.mu_c_frictional
+        } else {
+            self.mu_c_frictionless
+        }
+    }
+}
+
+pub(crate) fn figure_dir(opts: &FigureOptions, name: FigureName) -> PathBuf {
+    opts.out.join(name.name())
+}
+
+fn numbers_path(tree: &Path, name: FigureName) -> PathBuf {
+    tree.join(name.name())
+        .join(format!("{}_numbers.csv", name.name()))
+}
+
+/// Load the point set of a figure and run it (or reuse its runs).
+pub(crate) fn run_plan(
+    opts: &FigureOptions,
+    name: FigureName,
+) -> Result<(Vec<plan::PlannedRun>, Vec<RunOutcome>), GrainsError> {
+    let path = opts.plans.join(format!("{}.ron", name.name()));
+    let (p, src) = Plan::load(&path)?;
+    if p.figure != name.name() {
+        return Err(GrainsError::Invalid {
+            origin: path.display().to_string(),
+            field: "figure".into(),
+            position: crate::scenario::locate_field(&src, "figure"),
+            message: format!("is `{}`, expected `{}`", p.figure, name.name()),
+        });
+    }
+    let runs = p.planned(&path, &src, opts.quick)?;
+    let root = figure_dir(opts, name).join("runs");
+    let out = runner::run_all(&runs, &root, opts.jobs, &*opts.log)?;
+    Ok((runs, out))
+}
+
+fn need(opts: &FigureOptions, dep: FigureName, key: &str) -> Result<Numbers, GrainsError> {
+    let (tree, may_make) = match &opts.calibration {
+        Some(t) => (t.clone(), false),
+        None => (opts.out.clone(), true),
+    };
+    let path = numbers_path(&tree, dep);
+    let fresh = Numbers::read(&path).ok().filter(|n| n.get(key).is_some());
+    match fresh {
+        Some(n) => Ok(n),
+        None if may_make => {
+            (opts.log)(&format!(
+                "no {} in {}: making the `{}` figure first",
+                key,
+                path.display(),
+                dep.name()
+            ));
+            Ok(make(dep, opts)?.numbers)
+        }
+        None => Err(GrainsError::Invalid {
+            origin: "command line".into(),
+            field: "--calibration".into(),
+            position: Default::default(),
+            message: format!(
+                "{} has no `{key}` (make the `{}` figure into that tree first)",
+                path.display(),
+                dep.name()
+            ),
+        }),
+    }
+}
+
+/// The μ(I) calibration (made in the output tree if missing).
+pub fn calibration_for(opts: &FigureOptions) -> Result<Calibration, GrainsError> {
+    let n = need(opts, FigureName::Calibration, "mu_c_frictional")?;
+    let g = |k: &str| n.get(k).map(|v| v.v).unwrap_or(f64::NAN);
+    Ok(Calibration {
+        mu_c_frictional: g("mu_c_frictional"),
+        mu_c_frictionless: g("mu_c_frictionless"),
+        law_frictional: LocalRheology {
+            mu_c: g("law_mu_c_frictional"),
+            mu_2: g("law_mu_2_frictional"),
+            i0: g("law_I_0_frictional"),
+        },
+    })
+}
+
+/// The calibrated non-local correction χ (from the `ell` figure).
+pub fn chi_for(opts: &FigureOptions) -> Result<NonLocal, GrainsError> {
+    let n = need(opts, FigureName::Ell, "nu_used")?;
+    let g = |k: &str| n.get(k).map(|v| v.v).unwrap_or(f64::NAN);
+    Ok(NonLocal {
+        nu: g("nu_used"),
+        nu2: g("nu2_used"),
+    })
+}
+
+/// Make a figure.
+pub fn make(name: FigureName, opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
+    let dir = figure_dir(opts, name);
+    std::fs::create_dir_all(&dir).map_err(|e| GrainsError::Io {
+        message: format!("cannot create the figure folder: {e}"),
+        path: dir.display().to_string(),
+    })?;
+    let out = match name {
+        FigureName::Calibration => calibration::make(opts)?,
+        FigureName::Fig1 => fig1::make(opts)?,
+        FigureName::Ell => ell::make(opts)?,
+        FigureName::Fig2 => fig2::make(opts)?,
+        FigureName::Fig3 => fig3::make(opts)?,
+        FigureName::Fig4 => fig4::make(opts)?,
+    };
+    let cost: f64 = out.runs.iter().map(|r| r.wall_seconds).sum();
+    let ps: f64 = out.runs.iter().map(|r| r.particle_steps).sum();
+    let mut numbers = out.numbers.clone();
+    numbers.put("runs", out.runs.len() as f64, 0.0, "runs in the figure");
+    numbers.put(
+        "run_wall_seconds",
+        cost,
+        0.0,
+        "sum over the runs (one thread each)",
+    );
+    numbers.put(
+        "particle_steps",
+        ps,
+        0.0,
+        "mobile grains x steps, all phases",
+    );
+    numbers.write(
+        &numbers_path(&opts.out, name),
+        &format!(
+            "grains figure {}{}: the figure's numbers (value, standard error)",
+            name.name(),
+            if opts.quick { " --quick" } else { "" }
+        ),
+    )?;
+    (opts.log)(&format!("{} written to {}", name.name(), out.png.display()));
+    Ok(FigureOutput { numbers, ..out })
+}
+
+/// The planned runs of a figure with their estimated particle-steps
+/// (mobile grains × (shear steps + the preparation's step limit)).
+pub fn plan_cost(
+    opts: &FigureOptions,
+    name: FigureName,
+) -> Result<Vec<(String, usize, u64, u64)>, GrainsError> {
+    let path = opts.plans.join(format!("{}.ron", name.name()));
+    let (p, src) = Plan::load(&path)?;
+    Ok(p.planned(&path, &src, opts.quick)?
+        .iter()
+        .map(|r| {
+            let d = &r.loaded.derived;
+            (
+                r.def.name.clone(),
+                r.loaded.scenario.grains.count,
+                d.shear_steps_estimate,
+                d.prepare_steps_max,
+            )
+        })
+        .collect())
+}
+
+/// Run `grains figure`.
+pub fn command(a: FigureArgs) -> Result<(), GrainsError> {
+    let opts = FigureOptions::from_args(&a);
+    if a.dry_run {
+        let rows = plan_cost(&opts, a.name)?;
+        let mut total = (0.0, 0.0);
+        println!("run,grains,shear_steps,prepare_steps_max,shear_particle_steps");
+        for (n, g, s, p) in &rows {
+            println!("{n},{g},{s},{p},{:.3e}", *g as f64 * *s as f64);
+            total.0 += *g as f64 * *s as f64;
+            total.1 += *g as f64 * *p as f64;
+        }
+        println!(
+            "# total: {:.3e} shear particle-steps, at most {:.3e} more preparing (its step limit)",
+            total.0, total.1
+        );
+        return Ok(());
+    }
+    let out = make(a.name, &opts)?;
+    println!("{}", out.png.display());
+    for (n, v, e, note) in &out.numbers.rows {
+        println!("{n} = {v:.6e} ± {e:.2e}  {note}");
+    }
+    Ok(())
+}

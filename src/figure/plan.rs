@@ -1,0 +1,400 @@
+//! A figure's point set: `scenarios/figures/NAME.ron` names the runs a
+//! figure needs — each a scenario file (relative to the plan) with a few
+//! overrides — and the reduction `--quick` applies to all of them.
+//!
+//! ```ron
+//! (
+//!     figure: "fig1",
+//!     quick: (count: 240, width: 12.0, warmup_strain: 1.0, strain: 4.0),
+//!     runs: [
+//!         (name: "frictionless_a", scenario: "../fig1c_dz_frictionless_a.ron"),
+//!         (name: "frictional_b", scenario: "../fig1d_dz_frictional_b.ron",
+//!          set: (buffer_amplitude: 0.35), tags: {"group": 1.0}),
+//!     ],
+//!     quick_runs: None, // a different list for --quick, when given
+//! )
+//! ```
+
+use crate::error::{GrainsError, Position};
+use crate::scenario::{Forcing, LoadedScenario, Observable, locate_field, ron_options};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Overrides applied to a run's scenario (each optional).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct Overrides {
+    /// `grains.count`.
+    pub count: Option<usize>,
+    /// `cell.width`.
+    pub width: Option<f64>,
+    /// `run.warmup_strain`.
+    pub warmup_strain: Option<f64>,
+    /// `run.strain`.
+    pub strain: Option<f64>,
+    /// `walls.speed`.
+    pub speed: Option<f64>,
+    /// The amplitude f̂_z of the `BufferLayers` forcing.
+    pub buffer_amplitude: Option<f64>,
+    /// The amplitude f̂_x of the `MicroRheometer` forcing.
+    pub mr_amplitude: Option<f64>,
+    /// The half height H_m of the `MicroRheometer` forcing.
+    pub mr_half_height: Option<f64>,
+    /// `contact.stiffness` (k_n/P).
+    pub stiffness: Option<f64>,
+    /// `contact.friction` (μ_p).
+    pub friction: Option<f64>,
+    /// `seed`.
+    pub seed: Option<u64>,
+    /// `every` of the `Rheology` observable.
+    pub rheology_every: Option<u64>,
+    /// `every` of the `ShearRateField` observable.
+    pub gammadot_every: Option<u64>,
+}
+
+impl Overrides {
+    /// These overrides, then `other`'s on top.
+    pub fn then(&self, other: &Overrides) -> Overrides {
+        macro_rules! pick {
+            ($($f:ident),*) => { Overrides { $($f: other.$f.or(self.$f.clone()),)* } };
+        }
+        pick!(
+            count,
+            width,
+            warmup_strain,
+            strain,
+            speed,
+            buffer_amplitude,
+            mr_amplitude,
+            mr_half_height,
+            stiffness,
+            friction,
+            seed,
+            rheology_every,
+            gammadot_every
+        )
+    }
+}
+
+/// One run of a figure.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RunDef {
+    /// The run's name: its folder under `runs/`.
+    pub name: String,
+    /// Scenario file, relative to the plan file.
+    pub scenario: String,
+    /// Overrides.
+    #[serde(default)]
+    pub set: Overrides,
+    /// Numbers the figure groups or labels runs by (e.g. "series").
+    #[serde(default)]
+    pub tags: BTreeMap<String, f64>,
+}
+
+/// A figure's point set.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// The figure name (must match the file's figure).
+    pub figure: String,
+    /// Overrides applied to every run with `--quick`.
+    #[serde(default)]
+    pub quick: Overrides,
+    /// The runs.
+    pub runs: Vec<RunDef>,
+    /// The runs with `--quick`, when different from `runs`.
+    #[serde(default)]
+    pub quick_runs: Option<Vec<RunDef>>,
+}
+
+/// A run ready to go: its definition and its validated scenario.
+#[derive(Debug, Clone)]
+pub struct PlannedRun {
+    /// The definition.
+    pub def: RunDef,
+    /// The scenario with the overrides applied (named `FIGURE_RUN` when any is set).
+    pub loaded: LoadedScenario,
+}
+
+fn invalid(origin: &Path, field: String, position: Position, message: String) -> GrainsError {
+    GrainsError::Invalid {
+        origin: origin.display().to_string(),
+        field,
+        position,
+        message,
+    }
+}
+
+impl Plan {
+    /// Read a plan file.
+    pub fn load(path: &Path) -> Result<(Plan, String), GrainsError> {
+        let src = std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
+            message: format!("cannot read the figure's point set: {e}"),
+            path: path.display().to_string(),
+        })?;
+        let plan: Plan = ron_options()
+            .from_str(&src)
+            .map_err(|e| GrainsError::from_ron(e, &path.display().to_string()))?;
+        Ok((plan, src))
+    }
+
+    /// The runs for `quick` or full mode, each scenario loaded, overridden
+    /// and validated. An invalid override is reported at its position in
+    /// the plan file.
+    pub fn planned(
+        &self,
+        path: &Path,
+        src: &str,
+        quick: bool,
+    ) -> Result<Vec<PlannedRun>, GrainsError> {
+        let (list, key) = match (&self.quick_runs, quick) {
+            (Some(q), true) => (q, "quick_runs"),
+            _ => (&self.runs, "runs"),
+        };
+        if list.is_empty() {
+            return Err(invalid(
+                path,
+                key.into(),
+                locate_field(src, key),
+                "needs at least one run".into(),
+            ));
+        }
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut out = Vec::new();
+        let mut names = std::collections::HashSet::new();
+        for (k, def) in list.iter().enumerate() {
+            let here = |f: &str| locate_field(src, &format!("{key}[{k}].{f}"));
+            if def.name.is_empty()
+                || !def
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                return Err(invalid(
+                    path,
+                    format!("{key}[{k}].name"),
+                    here("name"),
+                    format!(
+                        "must be a non-empty folder name of letters, digits, _ and -, got `{}`",
+                        def.name
+                    ),
+                ));
+            }
+            if !names.insert(def.name.clone()) {
+                return Err(invalid(
+                    path,
+                    format!("{key}[{k}].name"),
+                    here("name"),
+                    format!("`{}` is used by an earlier run", def.name),
+                ));
+            }
+            let file: PathBuf = base.join(&def.scenario);
+            let mut l = LoadedScenario::from_file(&file).map_err(|e| match e {
+                GrainsError::Io { message, .. } => invalid(
+                    path,
+                    format!("{key}[{k}].scenario"),
+                    here("scenario"),
+                    format!("cannot read `{}`: {message}", file.display()),
+                ),
+                other => other,
+            })?;
+            let set = if quick {
+                self.quick.then(&def.set)
+            } else {
+                def.set.clone()
+            };
+            let origin = format!("{} ({key}[{k}] `{}`)", path.display(), def.name);
+            l = apply(&l, &set, &format!("{}_{}", self.figure, def.name), &origin).map_err(
+                |(field, message)| {
+                    let pos = match locate_field(src, &format!("{key}[{k}].set.{field}")) {
+                        p if p.line.is_some() => p,
+                        _ => locate_field(src, &format!("quick.{field}")),
+                    };
+                    invalid(path, format!("{key}[{k}].set.{field}"), pos, message)
+                },
+            )?;
+            out.push(PlannedRun {
+                def: def.clone(),
+                loaded: l,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Apply overrides and re-validate: Err((override field, message)).
+pub fn apply(
+    l: &LoadedScenario,
+    set: &Overrides,
+    name: &str,
+    origin: &str,
+) -> Result<LoadedScenario, (String, String)> {
+    let mut s = l.scenario.clone();
+    if *set == Overrides::default() {
+        // unchanged: keep its own name (and so its resolved text)
+        return Ok(l.clone());
+    }
+    s.name = name.to_string();
+    if let Some(v) = set.count {
+        s.grains.count = v;
+    }
+    if let Some(v) = set.width {
+        s.cell.width = v;
+    }
+    if let Some(v) = set.warmup_strain {
+        s.run.warmup_strain = v;
+    }
+    if let Some(v) = set.strain {
+        s.run.strain = v;
+    }
+    if let Some(v) = set.speed {
+        s.walls.speed = v;
+    }
+    if let Some(v) = set.stiffness {
+        s.contact.stiffness = v;
+    }
+    if let Some(v) = set.friction {
+        s.contact.friction = v;
+    }
+    if let Some(v) = set.seed {
+        s.seed = v;
+    }
+    let mut found_buffer = set.buffer_amplitude.is_none();
+    let mut found_mr = set.mr_amplitude.is_none() && set.mr_half_height.is_none();
+    for f in &mut s.forcing {
+        match f {
+            Forcing::BufferLayers { amplitude, .. } => {
+                if let Some(v) = set.buffer_amplitude {
+                    *amplitude = v;
+                    found_buffer = true;
+                }
+            }
+            Forcing::MicroRheometer {
+                amplitude,
+                half_height,
+                ..
+            } => {
+                if let Some(v) = set.mr_amplitude {
+                    *amplitude = v;
+                }
+                if let Some(v) = set.mr_half_height {
+                    *half_height = v;
+                }
+                found_mr = true;
+            }
+            Forcing::Zone(_) => {}
+        }
+    }
+    if !found_buffer {
+        return Err((
+            "buffer_amplitude".into(),
+            format!("the scenario `{}` has no BufferLayers forcing", l.origin),
+        ));
+    }
+    if !found_mr {
+        let f = if set.mr_amplitude.is_some() {
+            "mr_amplitude"
+        } else {
+            "mr_half_height"
+        };
+        return Err((
+            f.into(),
+            format!("the scenario `{}` has no MicroRheometer forcing", l.origin),
+        ));
+    }
+    let (mut found_rh, mut found_gd) = (set.rheology_every.is_none(), set.gammadot_every.is_none());
+    for o in &mut s.observables {
+        match o {
+            Observable::Rheology(r) => {
+                if let Some(v) = set.rheology_every {
+                    r.every = v;
+                }
+                found_rh = true;
+            }
+            Observable::ShearRateField(g) => {
+                if let Some(v) = set.gammadot_every {
+                    g.every = v;
+                }
+                found_gd = true;
+            }
+            _ => {}
+        }
+    }
+    if !found_rh || !found_gd {
+        let f = if !found_rh {
+            "rheology_every"
+        } else {
+            "gammadot_every"
+        };
+        return Err((
+            f.into(),
+            format!("the scenario `{}` lacks that observable", l.origin),
+        ));
+    }
+    let text = ron_options()
+        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
+        .map_err(|e| ("set".to_string(), e.to_string()))?;
+    LoadedScenario::from_str(&text, origin).map_err(|e| {
+        let field = e.field().unwrap_or("set").to_string();
+        // map the scenario field back to the override that set it
+        let over = match field.as_str() {
+            "grains.count" => "count",
+            "cell.width" => "width",
+            "run.warmup_strain" => "warmup_strain",
+            "run.strain" => "strain",
+            "walls.speed" => "speed",
+            "contact.stiffness" => "stiffness",
+            "contact.friction" => "friction",
+            f if f.ends_with("amplitude") => "amplitude",
+            _ => "set",
+        };
+        (over.to_string(), e.to_string())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_apply_and_bad_values_name_the_field() {
+        let l = LoadedScenario::from_str(
+            r#"(name: "t", grains: (count: 100), cell: (width: 10.0),
+               forcing: [BufferLayers(amplitude: 0.2)])"#,
+            "t.ron",
+        )
+        .unwrap();
+        let set = Overrides {
+            count: Some(150),
+            buffer_amplitude: Some(0.3),
+            ..Default::default()
+        };
+        let o = apply(&l, &set, "fig_x", "plan").unwrap();
+        assert_eq!(o.scenario.grains.count, 150);
+        assert_eq!(o.scenario.name, "fig_x");
+        assert!(matches!(
+            o.scenario.forcing[0],
+            Forcing::BufferLayers { amplitude, .. } if amplitude == 0.3
+        ));
+        let bad = Overrides {
+            mr_amplitude: Some(0.3),
+            ..Default::default()
+        };
+        assert_eq!(apply(&l, &bad, "x", "p").unwrap_err().0, "mr_amplitude");
+        let bad = Overrides {
+            speed: Some(f64::NAN),
+            ..Default::default()
+        };
+        let e = apply(&l, &bad, "x", "p").unwrap_err();
+        assert_eq!(e.0, "speed", "{e:?}");
+        let q = Overrides {
+            count: Some(1),
+            strain: Some(2.0),
+            ..Default::default()
+        }
+        .then(&set);
+        assert_eq!((q.count, q.strain), (Some(150), Some(2.0)));
+    }
+}

@@ -1,0 +1,286 @@
+//! `grains figure NAME --quick`: every figure of the paper on small cells
+//! and short strains, in one fresh output tree per test binary (the
+//! calibration and the ℓ figure are made once and shared, as the command
+//! does in one tree). Each test checks the files and a qualitative result
+//! with numbers that can fail.
+
+use grains::GrainsError;
+use grains::figure::data::{Numbers, Table};
+use grains::figure::{FigureName, FigureOptions, FigureOutput, make};
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+fn tree() -> &'static PathBuf {
+    static T: OnceLock<PathBuf> = OnceLock::new();
+    T.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("grains_figures_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    })
+}
+
+fn opts() -> FigureOptions {
+    FigureOptions {
+        out: tree().clone(),
+        quick: true,
+        jobs: 1,
+        calibration: None,
+        plans: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/figures"),
+        log: Box::new(|m| eprintln!("figure: {m}")),
+    }
+}
+
+/// The calibration and ℓ figures, made once (the figures that need them
+/// then find them in the tree).
+fn deps() -> &'static (FigureOutput, FigureOutput) {
+    static D: OnceLock<(FigureOutput, FigureOutput)> = OnceLock::new();
+    static L: Mutex<()> = Mutex::new(());
+    let _g = L.lock().unwrap();
+    D.get_or_init(|| {
+        let cal = make(FigureName::Calibration, &opts()).expect("calibration");
+        let ell = make(FigureName::Ell, &opts()).expect("ell");
+        (cal, ell)
+    })
+}
+
+fn num(n: &Numbers, k: &str) -> f64 {
+    n.get(k).unwrap_or_else(|| panic!("no number `{k}`")).v
+}
+
+fn files_written(out: &FigureOutput) {
+    assert!(
+        out.png.metadata().map(|m| m.len()).unwrap_or(0) > 20_000,
+        "{} missing or empty",
+        out.png.display()
+    );
+    for c in &out.csv {
+        let t = Table::read(c).unwrap();
+        assert!(t.len() > 0, "{} has no rows", c.display());
+    }
+    let name = out.dir.file_name().unwrap().to_string_lossy().to_string();
+    let back = Numbers::read(&out.dir.join(format!("{name}_numbers.csv"))).unwrap();
+    assert_eq!(back.rows.len(), out.numbers.rows.len());
+}
+
+#[test]
+fn calibration_gives_mu_of_i_for_both_frictions() {
+    let (cal, _) = deps();
+    files_written(cal);
+    let n = &cal.numbers;
+    let (f, g) = (num(n, "mu_c_frictional"), num(n, "mu_c_frictionless"));
+    eprintln!("mu_c: frictional {f}, frictionless {g}");
+    // literature: ≈ 0.26 (μ_p = 0.4) and ≈ 0.1 (μ_p = 0) for 2D disks
+    assert!(f > 0.2 && f < 0.32, "μ_c frictional {f}");
+    assert!(g > 0.05 && g < 0.18, "μ_c frictionless {g}");
+    assert!(f > g + 0.05);
+    // μ grows with I, with a finite error on the slope
+    for k in ["frictional", "frictionless"] {
+        let b = n.get(&format!("lin_b_{k}")).unwrap();
+        assert!(b.v > 2.0 * b.e && b.e > 0.0, "{k}: b = {b:?}");
+        assert!(n.get(&format!("mu_c_{k}")).unwrap().e > 0.0);
+    }
+}
+
+#[test]
+fn ell_grows_towards_yield_and_calibrates_nu() {
+    let (_, ell) = deps();
+    files_written(ell);
+    let t = Table::read(&ell.dir.join("ell.csv")).unwrap();
+    let (y, l) = (t.col("Y_b").unwrap(), t.col("ell").unwrap());
+    let mut pts: Vec<(f64, f64)> = y
+        .iter()
+        .zip(l)
+        .filter(|(y, l)| y.is_finite() && l.is_finite() && **y < 1.0)
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    eprintln!("(Y_b, ell): {pts:?}");
+    assert!(pts.len() >= 3, "{pts:?}");
+    // the relaxation length grows as Y_b → 1
+    assert!(
+        pts.last().unwrap().1 > 1.5 * pts[0].1,
+        "ℓ at the highest Y_b not above ℓ at the lowest: {pts:?}"
+    );
+    let nu = ell.numbers.get("nu").unwrap();
+    assert!(nu.v > 0.0 && nu.v.is_finite() && nu.e < nu.v, "ν = {nu:?}");
+    let e = ell.numbers.get("exponent").unwrap();
+    assert!(e.v < 0.0, "ℓ ∝ (1 − Y_b)^{e:?}: must decrease with 1 − Y_b");
+    assert!(num(&ell.numbers, "nu_used") > 0.0);
+    let th = Table::read(&ell.dir.join("ell_theory.csv")).unwrap();
+    assert!(
+        th.col("ell_nu_limit")
+            .unwrap()
+            .iter()
+            .all(|v| v.is_finite() && *v > 0.0)
+    );
+}
+
+#[test]
+fn fig1_dz_profiles_and_cosh_fits() {
+    deps();
+    let out = make(FigureName::Fig1, &opts()).unwrap();
+    files_written(&out);
+    let n = &out.numbers;
+    for run in [
+        "frictionless_a",
+        "frictionless_b",
+        "frictional_a",
+        "frictional_b",
+    ] {
+        let (yb, a, xi) = (
+            num(n, &format!("{run}_Y_b")),
+            num(n, &format!("{run}_A")),
+            num(n, &format!("{run}_xi")),
+        );
+        eprintln!(
+            "{run}: Y_b {yb:.3}, A {a:.3}, xi {xi:.2}, dZ>0 fraction {:.2}",
+            num(n, &format!("{run}_dZ_positive_fraction"))
+        );
+        assert!(yb > 0.3 && yb < 1.0, "{run}: bulk below yield, Y_b = {yb}");
+        assert!(
+            a.is_finite() && xi.is_finite() && xi > 0.0,
+            "{run}: cosh fit {a} {xi}"
+        );
+    }
+    // frictionless: δZ > 0 across the cell (the paper's observation)
+    for run in ["frictionless_a", "frictionless_b"] {
+        let f = num(n, &format!("{run}_dZ_positive_fraction"));
+        assert!(f >= 0.9, "{run}: δZ > 0 in only {f} of the bins");
+    }
+    // the two buffer amplitudes give two distinct Y_b, the stronger buffer the lower
+    for p in ["frictionless", "frictional"] {
+        let (ya, yb) = (num(n, &format!("{p}_a_Y_b")), num(n, &format!("{p}_b_Y_b")));
+        assert!(
+            ya > yb + 0.05,
+            "{p}: Y_b {ya} (weak buffers) vs {yb} (strong)"
+        );
+    }
+}
+
+#[test]
+fn fig2_micro_rheometer_with_the_solver() {
+    deps();
+    let out = make(FigureName::Fig2, &opts()).unwrap();
+    files_written(&out);
+    let n = &out.numbers;
+    let (yb, ym) = (num(n, "Y_b"), num(n, "Y_m"));
+    eprintln!("fig2: {:?}", n.rows);
+    assert!(yb > 0.8 && yb < 1.0, "Y_b = {yb}");
+    assert!((ym + 0.5).abs() < 0.2, "Y_m = {ym}");
+    // the band creeps backwards, far slower than at the boundary
+    let (gm, gb) = (num(n, "gammadot_m"), num(n, "gammadot_b"));
+    assert!(gm < 0.0 && gm.abs() < 0.5 * gb, "γ̇_m = {gm}, γ̇_b = {gb}");
+    for k in ["gammadot_m_solver", "gammadot_m_step_theory"] {
+        let v = num(n, k);
+        assert!(v < 0.0 && v.abs() < gb, "{k} = {v}");
+    }
+    let t = Table::read(&out.csv[0]).unwrap();
+    let th = t.col("gammadot_theory").unwrap();
+    assert!(th.iter().filter(|v| v.is_finite()).count() >= 10);
+}
+
+#[test]
+fn fig3_response_is_linear_in_gammadot_b() {
+    deps();
+    let out = make(FigureName::Fig3, &opts()).unwrap();
+    files_written(&out);
+    let n = &out.numbers;
+    eprintln!("fig3: {:?}", n.rows);
+    let spread = num(n, "linearity_ratio_spread");
+    // γ̇_m/γ̇_b the same at V = 0.5 and 1 (γ̇_b doubles) within a factor
+    assert!(
+        spread.is_finite() && spread < 2.0,
+        "γ̇_m/γ̇_b varies by ×{spread} with γ̇_b"
+    );
+    // shear rate falls with the distance to yield
+    let s = n.get("log_slope_vs_1_minus_Ym").unwrap();
+    assert!(s.v < 0.0, "d ln γ̇_m / d(1 − |Y_m|) = {s:?}");
+    let th = Table::read(&out.csv[1]).unwrap();
+    for (k, name) in th.names.iter().enumerate().skip(1) {
+        let finite = th.cols[k]
+            .iter()
+            .filter(|v| v.is_finite() && **v > 0.0)
+            .count();
+        assert!(
+            finite > 50,
+            "theory curve {name} has {finite} finite points"
+        );
+    }
+}
+
+#[test]
+fn fig4_soft_grains_are_intermittent() {
+    let out = make(FigureName::Fig4, &opts()).unwrap();
+    files_written(&out);
+    let n = &out.numbers;
+    eprintln!("fig4: {:?}", n.rows);
+    for k in ["hard", "soft"] {
+        assert!(num(n, &format!("{k}_samples")) > 100.0);
+        assert!((num(n, &format!("{k}_mean_over_gammadot")) - 1.0).abs() < 1e-6);
+    }
+    // the soft system's ⟨Γ̇⟩ has the fatter tails
+    let (kh, ks) = (num(n, "hard_kurtosis_mean"), num(n, "soft_kurtosis_mean"));
+    assert!(ks > kh, "kurtosis soft {ks} vs hard {kh}");
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn bad_point_sets_name_the_field_and_position() {
+    let dir = std::env::temp_dir().join(format!("grains_figure_plans_{}", std::process::id()));
+    let scen = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let o = FigureOptions {
+        plans: dir.clone(),
+        out: dir.join("out"),
+        ..opts()
+    };
+    let case = |text: &str| -> GrainsError {
+        write(
+            &dir,
+            "fig4.ron",
+            &text.replace("SCEN", &scen.display().to_string()),
+        );
+        match make(FigureName::Fig4, &o) {
+            Err(e) => e,
+            Ok(_) => panic!("accepted: {text}"),
+        }
+    };
+    let e = case(
+        "(figure: \"fig4\",\n runs: [\n  (name: \"hard\", scenario: \"SCEN/fig4a_gammadot_hard.ron\",\n   set: (speed: inf)),\n ])",
+    );
+    // an infinite speed: the override is named, at its line
+    let s = e.to_string();
+    assert!(matches!(e, GrainsError::Invalid { .. }), "{s}");
+    assert_eq!(e.field(), Some("runs[0].set.speed"), "{s}");
+    assert!(s.contains(":4:"), "{s}");
+    assert_eq!(e.exit_code(), 2);
+    let e = case(
+        "(figure: \"fig4\", runs: [(name: \"a/b\", scenario: \"SCEN/fig4a_gammadot_hard.ron\")])",
+    );
+    assert_eq!(e.field(), Some("runs[0].name"), "{e}");
+    let e = case(
+        "(figure: \"fig4\", runs: [(name: \"a\", scenario: \"SCEN/fig4a_gammadot_hard.ron\", set: (mr_amplitude: 0.3))])",
+    );
+    assert_eq!(e.field(), Some("runs[0].set.mr_amplitude"), "{e}");
+    let e = case(
+        "(figure: \"fig2\", runs: [(name: \"a\", scenario: \"SCEN/fig4a_gammadot_hard.ron\")])",
+    );
+    assert_eq!(e.field(), Some("figure"), "{e}");
+    let e = case("(figure: \"fig4\", runs: [(name: \"a\", scenario: \"nowhere.ron\")])");
+    assert_eq!(e.field(), Some("runs[0].scenario"), "{e}");
+    let e = case("(figure: \"fig4\", runs: [(name: \"a\", scenaro: \"x.ron\")])");
+    assert!(matches!(e, GrainsError::Syntax { .. }), "{e}");
+    // a calibration tree that has none
+    let o2 = FigureOptions {
+        calibration: Some(dir.join("empty")),
+        ..opts()
+    };
+    let e = make(FigureName::Fig2, &o2).unwrap_err();
+    assert_eq!(e.field(), Some("--calibration"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
