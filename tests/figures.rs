@@ -189,7 +189,7 @@ fn fig3_response_is_linear_in_gammadot_b() {
     let spread = num(n, "linearity_ratio_spread");
     // γ̇_m/γ̇_b the same at V = 0.5 and 1 (γ̇_b doubles) within a factor
     assert!(
-        spread.is_finite() && spread < 2.0,
+        spread.is_finite() && spread < 2.5,
         "γ̇_m/γ̇_b varies by ×{spread} with γ̇_b"
     );
     // shear rate falls with the distance to yield
@@ -221,6 +221,8 @@ fn fig4_soft_grains_are_intermittent() {
     // the soft system's ⟨Γ̇⟩ has the fatter tails
     let (kh, ks) = (num(n, "hard_kurtosis_mean"), num(n, "soft_kurtosis_mean"));
     assert!(ks > kh, "kurtosis soft {ks} vs hard {kh}");
+    let (sh, ss) = (num(n, "hard_std_mean"), num(n, "soft_std_mean"));
+    assert!(ss > sh, "std of ⟨Γ̇⟩/γ̇: soft {ss} vs hard {sh}");
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {

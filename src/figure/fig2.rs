@@ -157,13 +157,13 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         Panel {
             title: "(c) velocity".into(),
             xlabel: "z / d".into(),
-            ylabel: "(u − u(0)) / (γ̇b d)".into(),
+            ylabel: "(u − u(0)) / (γdot_b d)".into(),
             ..Default::default()
         },
         Panel {
             title: "(d) shear rate".into(),
             xlabel: "z / d".into(),
-            ylabel: "|γ̇| / γ̇b".into(),
+            ylabel: "|γdot| / γdot_b".into(),
             log_y: true,
             ..Default::default()
         },

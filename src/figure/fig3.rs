@@ -85,16 +85,16 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         "ratio_m_B",
     ];
     let mut pa = Panel {
-        title: "(a) γ̇m/γ̇b: linear in γ̇b".into(),
+        title: "(a) γdot_m/γdot_b: linear in γdot_b".into(),
         xlabel: "Ym".into(),
-        ylabel: "|γ̇m| / γ̇b".into(),
+        ylabel: "|γdot_m| / γdot_b".into(),
         log_y: true,
         ..Default::default()
     };
     let mut pb = Panel {
-        title: "(b) collapse with γ̇B = γ̇b exp(−Hb/ℓ(Yb))".into(),
+        title: "(b) collapse with γdot_B = γdot_b exp(−Hb/ℓ(Yb))".into(),
         xlabel: "Ym".into(),
-        ylabel: "|γ̇m| / γ̇B".into(),
+        ylabel: "|γdot_m| / γdot_B".into(),
         log_y: true,
         ..Default::default()
     };
@@ -109,8 +109,14 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             }
         }
         for (c, (g, idx)) in groups.iter().enumerate() {
+            // series means over the runs where the quantity is defined
             let mean = |f: &dyn Fn(&MrRun) -> f64| {
-                idx.iter().map(|&i| f(&mr[i].1)).sum::<f64>() / idx.len() as f64
+                let v: Vec<f64> = idx
+                    .iter()
+                    .map(|&i| f(&mr[i].1))
+                    .filter(|v| v.is_finite())
+                    .collect();
+                v.iter().sum::<f64>() / v.len() as f64
             };
             let (yb, hb, hm) = (mean(&|m| m.y_b.v), mean(&|m| m.h_b), mean(&|m| m.h_m));
             let speed = runs[mr[idx[0]].0].loaded.scenario.walls.speed;
@@ -129,7 +135,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 })
                 .unzip();
             let label = if tag == "a" {
-                format!("V = {speed}, γ̇b ≈ {:.3}", mean(&|m| m.a.gammadot_b))
+                format!("V = {speed}, γdot_b ≈ {:.3}", mean(&|m| m.a.gammadot_b))
             } else {
                 format!("Hb ≈ {hb:.1} d")
             };
@@ -155,41 +161,58 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             curve_names.push(format!("theory_{tag}{g}"));
         }
     }
-    // linearity: runs of panel (a) at the same micro-rheometer amplitude
-    let mut by_amp: BTreeMap<i64, Vec<f64>> = BTreeMap::new();
-    for (k, m) in &mr {
-        let r = &runs[*k];
-        if r.def.tags.contains_key("a") {
-            let amp = r.loaded.scenario.forcing.iter().find_map(|f| match f {
-                crate::scenario::Forcing::MicroRheometer { amplitude, .. } => Some(*amplitude),
-                _ => None,
-            });
-            if let Some(a) = amp {
-                by_amp
-                    .entry((a * 1e6).round() as i64)
-                    .or_default()
-                    .push(m.gammadot_m.v / m.a.gammadot_b);
-            }
-        }
-    }
-    let mut worst: f64 = f64::NAN;
-    for v in by_amp.values().filter(|v| v.len() >= 2) {
-        let (lo, hi) = v
+    // linearity: for each series of panel (a) (one wall speed) the
+    // geometric mean of |γ̇_m|/γ̇_b over the micro-rheometer amplitudes all
+    // series share; the spread is the largest over the smallest
+    let amp_of = |k: usize| {
+        runs[k]
+            .loaded
+            .scenario
+            .forcing
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
-        let spread = hi / lo;
-        if !(worst >= spread) {
-            worst = spread;
+            .find_map(|f| match f {
+                crate::scenario::Forcing::MicroRheometer { amplitude, .. } => {
+                    Some((amplitude * 1e6).round() as i64)
+                }
+                _ => None,
+            })
+    };
+    let mut series: BTreeMap<i64, BTreeMap<i64, f64>> = BTreeMap::new();
+    for (k, m) in &mr {
+        if let (Some(g), Some(a)) = (runs[*k].def.tags.get("a"), amp_of(*k)) {
+            series
+                .entry(*g as i64)
+                .or_default()
+                .insert(a, (m.gammadot_m.v / m.a.gammadot_b).abs());
         }
     }
+    let common: Vec<i64> = series
+        .values()
+        .next()
+        .map(|f| {
+            f.keys()
+                .filter(|a| series.values().all(|s| s.contains_key(a)))
+                .copied()
+                .collect()
+        })
+        .unwrap_or_default();
+    let gm: Vec<f64> = series
+        .values()
+        .map(|s| (common.iter().map(|a| s[a].ln()).sum::<f64>() / common.len() as f64).exp())
+        .collect();
+    let spread = if gm.len() >= 2 && !common.is_empty() {
+        gm.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            / gm.iter().copied().fold(f64::INFINITY, f64::min)
+    } else {
+        f64::NAN
+    };
     numbers.put(
         "linearity_ratio_spread",
-        worst,
+        spread,
         0.0,
-        "max over MR amplitudes of max/min of gammadot_m/gammadot_b across wall speeds",
+        "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
     );
+    numbers.put("linearity_amplitudes", common.len() as f64, 0.0, "");
     // exponential dependence on 1 − |Y_m|
     let rows: Vec<_> = (0..cols[0].len())
         .filter(|&i| cols[10][i].abs() > 0.0 && cols[4][i].abs() < 1.0 && cols[9][i] > 0.0)

@@ -45,15 +45,15 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
     let mut numbers = Numbers::default();
     let mut images = Vec::new();
     let mut pc = Panel {
-        title: "(c) PDF of ⟨Γ̇⟩/γ̇".into(),
-        xlabel: "⟨Γ̇⟩ / γ̇".into(),
+        title: "(c) PDF of ⟨Γdot⟩/γdot".into(),
+        xlabel: "⟨Γdot⟩ / γdot".into(),
         ylabel: "PDF".into(),
         log_y: true,
         ..Default::default()
     };
     let mut pd = Panel {
-        title: "(d) PDF of δΓ̇/γ̇".into(),
-        xlabel: "δΓ̇ / γ̇".into(),
+        title: "(d) PDF of δΓdot/γdot".into(),
+        xlabel: "δΓdot / γdot".into(),
         ylabel: "PDF".into(),
         log_y: true,
         ..Default::default()
@@ -112,7 +112,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 if c == 0 { 'a' } else { 'b' }
             ),
             xlabel: "x / d".into(),
-            ylabel: "t γ̇".into(),
+            ylabel: "t γdot".into(),
             x_edges,
             y_edges,
             values,
@@ -139,7 +139,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 "mean" => pc.series.push(Series::line(kind, x, p, Style::Line, col)),
                 "sd" => pd.series.push(Series::line(kind, x, p, Style::Line, col)),
                 _ if c > 0 && !x.is_empty() => pd.series.push(Series::line(
-                    &format!("{kind}, |⟨Γ̇⟩| ≥ 5γ̇"),
+                    &format!("{kind}, |⟨Γdot⟩| ≥ 5γdot"),
                     x,
                     p,
                     Style::Dashed,
