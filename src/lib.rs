@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod broad_phase;
+pub mod checkpoint;
 pub mod cli;
 pub mod clock;
 pub mod contact;
@@ -28,6 +29,7 @@ pub mod schedule;
 pub mod sim;
 pub mod store;
 pub mod study;
+pub mod sweep;
 pub mod theory;
 pub mod walls;
 pub mod watchdog;

@@ -125,7 +125,7 @@ pub fn read_mu_c(path: &str) -> Result<f64, String> {
 }
 
 /// The rheology observable.
-#[derive(Resource, Debug)]
+#[derive(Resource, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Rheology {
     /// Settings.
     pub spec: RheologySpec,
@@ -147,6 +147,7 @@ pub struct Rheology {
     pub blocks: Blocks,
     /// Contact network buffers.
     pub network: Network,
+    #[serde(skip)]
     path: Option<PathBuf>,
 }
 
@@ -216,6 +217,15 @@ impl Rheology {
         }
     }
 
+    /// Checkpoint restore: the saved blocks, written to this run's folder.
+    pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
+        // the value replaced has no folder, so dropping it writes nothing
+        let path = cur.path.take();
+        *cur = saved;
+        cur.path = path;
+        Ok(())
+    }
+
     fn setup(&mut self, st: &GrainStore, half: Option<f64>) {
         let bw = self.spec.bin_width;
         let half = match half {
@@ -259,8 +269,8 @@ impl Rheology {
         } = self;
         let out = blocks.sample_mut();
         // contact stress, branch vectors split over bins
-        for (p, o) in nl.pairs.iter().zip(&nl.out) {
-            if o.state == 0 {
+        for ((p, o), &state) in nl.pairs.iter().zip(&nl.out).zip(&nl.state) {
+            if state == crate::broad_phase::OPEN {
                 continue;
             }
             let (i, j) = (p.i as usize, p.j as usize);
