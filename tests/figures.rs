@@ -26,7 +26,7 @@ fn opts() -> FigureOptions {
         jobs: 1,
         calibration: None,
         plans: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/figures"),
-        log: Box::new(|m| eprintln!("figure: {m}")),
+        log: std::sync::Arc::new(|m| eprintln!("figure: {m}")),
     }
 }
 

@@ -4,8 +4,9 @@
 //! non-local theory over the data and no adjustable parameter.
 //!
 //! Each figure's runs are a point set `scenarios/figures/NAME.ron` (see
-//! [`plan`]); they go to `OUT/NAME/runs/RUN/` (normal run folders) and are
-//! reused when already complete for the same scenario. `--quick` applies the
+//! [`plan`]); they run through `grains sweep` ([`crate::sweep`]) into
+//! `OUT/NAME/runs/RUN/` (normal run folders, with the sweep's
+//! `results.csv`) and are reused when already complete for the same scenario. `--quick` applies the
 //! point set's reduction (small cells, short strains) and defaults the
 //! output tree to `runs/figures-quick` instead of `runs/figures`.
 //!
@@ -105,7 +106,7 @@ pub struct FigureOptions {
     /// Folder of the point sets.
     pub plans: PathBuf,
     /// Progress messages.
-    pub log: Box<dyn Fn(&str) + Sync>,
+    pub log: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
 }
 
 impl FigureOptions {
@@ -123,7 +124,7 @@ impl FigureOptions {
             jobs: a.jobs.max(1),
             calibration: a.calibration.clone(),
             plans: a.plans.clone(),
-            log: Box::new(|m| eprintln!("grains figure: {m}")),
+            log: std::sync::Arc::new(|m| eprintln!("grains figure: {m}")),
         }
     }
 }
@@ -191,7 +192,7 @@ pub(crate) fn run_plan(
     }
     let runs = p.planned(&path, &src, opts.quick)?;
     let root = figure_dir(opts, name).join("runs");
-    let out = runner::run_all(&runs, &root, opts.jobs, &*opts.log)?;
+    let out = runner::run_all(name.name(), &runs, &root, opts.jobs, opts.log.clone())?;
     Ok((runs, out))
 }
 

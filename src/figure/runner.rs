@@ -1,19 +1,15 @@
-//! A minimal runner for a figure's list of scenarios: each in its own run
-//! folder, `jobs` at a time (plain threads), one thread each; a folder whose
-//! `meta.json` says `completed` for the very same resolved scenario is
-//! reused instead of re-run, so an interrupted figure resumes and the
-//! calibration is shared by the figures of one output tree.
-//!
-//! This stands in for `grains sweep` (`src/sweep/`), which had not landed on
-//! main when the figures were written; the two are meant to be unified.
+//! A figure's runs go through `grains sweep` ([`crate::sweep`]): the point
+//! set becomes a programmatic [`Sweep`] (one point per run, labelled by the
+//! run's name, its overrides as the results table's leading columns), run
+//! `jobs` at a time into `OUT/NAME/runs/RUN/` with the sweep's resume (a
+//! folder holding a completed run of the same scenario is skipped) and its
+//! `results.csv`. A point that does not complete is an error naming it.
 
 use super::plan::PlannedRun;
 use crate::error::GrainsError;
-use crate::sim::{RunOverrides, SimOptions, Simulation};
+use crate::sweep::{RunOptions, Sweep, SweepEvent, SweepPoint};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::sync::Arc;
 
 /// What one run cost and where its folder is.
 #[derive(Debug, Clone)]
@@ -22,124 +18,80 @@ pub struct RunOutcome {
     pub name: String,
     /// Its folder.
     pub dir: PathBuf,
-    /// Whether an earlier identical run was reused.
-    pub reused: bool,
-    /// Wall seconds of the run (as recorded in its meta.json when reused).
+    /// Wall seconds of the run (from its meta.json).
     pub wall_seconds: f64,
-    /// Mobile grains × steps.
+    /// Mobile grains × steps (all phases).
     pub particle_steps: f64,
 }
 
-/// Whether `dir` holds a completed run of exactly this scenario.
-pub fn is_complete(dir: &Path, resolved: &str) -> bool {
-    let same = std::fs::read_to_string(dir.join("scenario.ron")).is_ok_and(|s| s == resolved);
-    let done = std::fs::read_to_string(dir.join("meta.json"))
+fn meta(dir: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(dir.join("meta.json"))
         .ok()
         .and_then(|m| serde_json::from_str::<serde_json::Value>(&m).ok())
-        .is_some_and(|v| v["status"] == "completed");
-    same && done
 }
 
-fn meta_numbers(dir: &Path) -> (f64, f64) {
-    let v = std::fs::read_to_string(dir.join("meta.json"))
-        .ok()
-        .and_then(|m| serde_json::from_str::<serde_json::Value>(&m).ok());
-    match v {
-        Some(v) => {
-            let w = v["wall_seconds"].as_f64().unwrap_or(f64::NAN);
-            let n = v["n_grains"].as_f64().unwrap_or(f64::NAN);
-            let s = v["steps"].as_f64().unwrap_or(f64::NAN);
-            (w, n * s)
-        }
-        None => (f64::NAN, f64::NAN),
-    }
+/// The sweep of a figure's runs.
+pub fn sweep_of(name: &str, runs: &[PlannedRun]) -> Result<Sweep, GrainsError> {
+    let points = runs
+        .iter()
+        .map(|r| {
+            let set = ron::to_string(&r.def.set).unwrap_or_default();
+            SweepPoint::new(
+                r.def.name.clone(),
+                vec![("set".to_string(), set)],
+                r.loaded.clone(),
+            )
+        })
+        .collect();
+    Sweep::from_points(name, points)
 }
 
 /// Run (or reuse) every planned run under `root/<name>`, `jobs` at a time.
-/// A run the watchdog stops is an error naming it.
 pub fn run_all(
+    name: &str,
     runs: &[PlannedRun],
     root: &Path,
     jobs: usize,
-    log: &(dyn Fn(&str) + Sync),
+    log: Arc<dyn Fn(&str) + Send + Sync>,
 ) -> Result<Vec<RunOutcome>, GrainsError> {
-    let one = |r: &PlannedRun| -> Result<RunOutcome, GrainsError> {
-        let dir = root.join(&r.def.name);
-        let resolved = r.loaded.resolved_ron();
-        if is_complete(&dir, &resolved) {
-            let (w, ps) = meta_numbers(&dir);
-            log(&format!("reusing {}", dir.display()));
-            return Ok(RunOutcome {
+    let sweep = sweep_of(name, runs)?;
+    let l = log.clone();
+    let opts = RunOptions {
+        jobs: jobs.max(1),
+        on_event: Some(Arc::new(move |e: &SweepEvent| l(&e.to_string()))),
+        ..Default::default()
+    };
+    crate::sweep::run(&sweep, root, &opts)?;
+    runs.iter()
+        .map(|r| {
+            let dir = root.join(&r.def.name);
+            let m = meta(&dir);
+            let status = m
+                .as_ref()
+                .and_then(|m| m["status"].as_str().map(String::from))
+                .unwrap_or_else(|| "missing".into());
+            if status != "completed" {
+                let why = m
+                    .as_ref()
+                    .and_then(|m| m["failure"]["message"].as_str().map(String::from))
+                    .unwrap_or_default();
+                return Err(GrainsError::Halted {
+                    message: format!(
+                        "run `{}` ({}) ended `{status}` {why} (see {}/results.csv)",
+                        r.def.name,
+                        dir.display(),
+                        root.display()
+                    ),
+                });
+            }
+            let m = m.unwrap_or_default();
+            let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+            Ok(RunOutcome {
                 name: r.def.name.clone(),
                 dir,
-                reused: true,
-                wall_seconds: w,
-                particle_steps: ps,
-            });
-        }
-        log(&format!(
-            "running {} ({} grains) -> {}",
-            r.def.name,
-            r.loaded.scenario.grains.count,
-            dir.display()
-        ));
-        let t0 = Instant::now();
-        let meta = {
-            let mut sim = Simulation::new(
-                &r.loaded,
-                &SimOptions {
-                    threads: 1,
-                    out_dir: Some(dir.clone()),
-                    registry: Default::default(),
-                },
-            )?;
-            sim.run(
-                Some(&dir),
-                RunOverrides::default(),
-                Arc::new(AtomicBool::new(false)),
-                &mut |_| {},
-            )?
-            // the simulation drops here: the observables write their final files
-        };
-        if let Some(d) = &meta.failure {
-            return Err(GrainsError::Halted {
-                message: format!("run `{}` ({}): {}", r.def.name, dir.display(), d.message),
-            });
-        }
-        log(&format!(
-            "finished {} in {:.1} s",
-            r.def.name,
-            t0.elapsed().as_secs_f64()
-        ));
-        Ok(RunOutcome {
-            name: r.def.name.clone(),
-            dir,
-            reused: false,
-            wall_seconds: meta.wall_seconds,
-            particle_steps: meta.n_grains as f64 * meta.steps as f64,
+                wall_seconds: f("wall_seconds"),
+                particle_steps: f("n_grains") * f("steps"),
+            })
         })
-    };
-    // plain threads pulling from a shared index: each simulation has its own
-    // one-thread pool, and nesting those under a rayon pool would interleave
-    // runs on one worker instead of running them side by side
-    let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<Result<RunOutcome, GrainsError>>>> =
-        runs.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|s| {
-        for _ in 0..jobs.clamp(1, runs.len().max(1)) {
-            s.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= runs.len() {
-                        break;
-                    }
-                    *slots[k].lock().unwrap() = Some(one(&runs[k]));
-                }
-            });
-        }
-    });
-    slots
-        .into_iter()
-        .map(|m| m.into_inner().unwrap().expect("every run was taken"))
         .collect()
 }
