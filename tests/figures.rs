@@ -225,6 +225,28 @@ fn fig4_soft_grains_are_intermittent() {
     assert!(ss > sh, "std of ⟨Γ̇⟩/γ̇: soft {ss} vs hard {sh}");
 }
 
+#[test]
+fn every_point_set_loads_in_both_modes() {
+    use grains::figure::plan::Plan;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/figures");
+    for name in ["calibration", "ell", "fig1", "fig2", "fig3", "fig4"] {
+        let path = dir.join(format!("{name}.ron"));
+        let (p, src) = Plan::load(&path).unwrap();
+        assert_eq!(p.figure, name);
+        for quick in [false, true] {
+            let runs = p.planned(&path, &src, quick).unwrap();
+            assert!(!runs.is_empty(), "{name} quick={quick}");
+            if quick {
+                // quick cells are small
+                assert!(
+                    runs.iter().all(|r| r.loaded.scenario.grains.count <= 400),
+                    "{name}"
+                );
+            }
+        }
+    }
+}
+
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let p = dir.join(name);

@@ -177,6 +177,9 @@ fn shipped_scenarios_are_valid() {
         if e.path().to_string_lossy().ends_with(".sweep.ron") {
             continue; // sweep files: tests/sweep.rs
         }
+        if e.path().is_dir() {
+            continue; // figures/: the figures' point sets, tests/figures.rs
+        }
         let l = LoadedScenario::from_file(&e.path()).unwrap_or_else(|err| panic!("{err}"));
         Simulation::new(
             &l,

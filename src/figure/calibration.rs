@@ -32,7 +32,7 @@ pub struct ShearPoint {
     pub mu: (f64, f64),
     /// Bulk φ and its error.
     pub phi: (f64, f64),
-    /// Bulk Z (no rattlers) and its error.
+    /// Bulk Z (all grains, as in `fig1`) and its error.
     pub z: (f64, f64),
 }
 
@@ -73,7 +73,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             i: m("I"),
             mu: m("mu_eff"),
             phi: m("phi"),
-            z: m("Z_nr"),
+            z: m("Z"),
         });
     }
     let mut numbers = Numbers::default();
@@ -93,7 +93,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             ..Default::default()
         },
         Panel {
-            title: "(c) Z(I), rattlers removed".into(),
+            title: "(c) Z(I), all grains".into(),
             xlabel: "I".into(),
             ylabel: "Z".into(),
             log_x: true,
