@@ -231,8 +231,8 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         );
     }
     let (mut s2, mut n) = (0.0, 0.0);
-    for i in 0..cols[0].len() {
-        let (r, t, e) = (cols[10][i], cols[11][i], cols[9][i] / cols[7][i]);
+    for (((&r, &t), &em), &gb) in cols[10].iter().zip(&cols[11]).zip(&cols[9]).zip(&cols[7]) {
+        let e = em / gb;
         if r.is_finite() && t.is_finite() && e > 0.0 {
             s2 += ((r - t) / e).powi(2);
             n += 1.0;

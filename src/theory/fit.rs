@@ -39,7 +39,7 @@ pub fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
         inv[k * n + k] = 1.0;
     }
     let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     for c in 0..n {
