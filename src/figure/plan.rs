@@ -350,7 +350,15 @@ pub fn apply(
             f if f.ends_with("amplitude") => "amplitude",
             _ => "set",
         };
-        (over.to_string(), e.to_string())
+        // the position inside the generated scenario text means nothing to
+        // the user: keep the scenario field and the rule
+        let message = match &e {
+            GrainsError::Invalid { field, message, .. } => {
+                format!("sets `{field}`, which {message}")
+            }
+            other => other.to_string(),
+        };
+        (over.to_string(), message)
     })
 }
 
