@@ -330,16 +330,6 @@ impl NeighborList {
         (d / dist, store.radius[i] + store.radius[j] - dist)
     }
 
-    /// Normal force magnitude of pair `k` this step, `−f·n` (the tangential
-    /// force is normal to `n`), zero for an open pair.
-    pub fn normal_force(&self, store: &GrainStore, k: usize) -> f64 {
-        if self.state[k] == OPEN {
-            return 0.0;
-        }
-        let (n, _) = self.geometry(store, k);
-        -self.out[k].f.dot(n)
-    }
-
     /// Number of pairs in contact (overlap > 0), split into free–free and free–wall.
     pub fn contact_counts(&self, store: &GrainStore) -> (usize, usize) {
         let (mut ff, mut fw) = (0, 0);

@@ -155,15 +155,12 @@ impl Fabric {
         let nb = self.bins;
         let mut outside = 0;
         let s = self.blocks.sample_mut();
-        for (p, &state) in list.pairs.iter().zip(&list.state) {
+        for (k, (p, &state)) in list.pairs.iter().zip(&list.state).enumerate() {
             if state == grains::broad_phase::OPEN {
                 continue;
             }
-            let (i, j) = (p.i as usize, p.j as usize);
-            let d = st.min_image(st.pos[j] - st.pos[i]);
-            let dist = d.length();
-            let n = d / dist;
-            let overlap = st.radius[i] + st.radius[j] - dist;
+            let i = p.i as usize;
+            let (n, overlap) = list.geometry(st, k);
             let zc = st.pos[i].y + (st.radius[i] - 0.5 * overlap) * n.y - centre;
             let b = (zc / w + half).floor();
             if !(b >= 0.0 && b < nb as f64) {
