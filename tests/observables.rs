@@ -719,6 +719,78 @@ fn shear_stress_jumps_by_the_micro_rheometer_force() {
     );
 }
 
+/// Γ̇ on one thread (pairs once, over the sorted copies, with a fixed x
+/// shift per periodic neighbour cell; the generic scan below 3 columns)
+/// equals a brute-force double loop with the minimum image, for periods of
+/// 1, 2, 3 and many cell columns, glued grains in the rows at both ends,
+/// random positions and velocities.
+#[test]
+fn gammadot_one_thread_matches_brute_force_on_any_period() {
+    use grains::observe::gammadot::{CellList, shear_rate_field};
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for (w, cols) in [(5.0, 1), (7.5, 2), (9.5, 3), (10.0, 3), (31.0, 10)] {
+        let nz = 12;
+        let mut grains = Vec::new();
+        let per_row = (w as usize).max(1);
+        for iz in 0..nz {
+            for ix in 0..per_row {
+                let pos = DVec2::new(
+                    (ix as f64 + 0.9 * rng.random::<f64>()) * w / per_row as f64,
+                    iz as f64 + 0.9 * rng.random::<f64>(),
+                );
+                let body = match iz {
+                    0 => 1,
+                    i if i == nz - 1 => 2,
+                    _ => FREE,
+                };
+                grains.push(GrainInit {
+                    pos,
+                    vel: DVec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5),
+                    omega: 0.0,
+                    radius: 0.45,
+                    mass: 1.0,
+                    body,
+                });
+            }
+        }
+        let st = GrainStore::new(w, &grains, [0.0, nz as f64]);
+        let mut cells = CellList::default();
+        cells.build(&st, 3.0);
+        assert_eq!(cells.nx, cols, "width {w}");
+        let mut out = vec![0.0; st.len()];
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| shear_rate_field(&st, &mut cells, 1.0, 3.0, &mut out));
+        let n = st.len();
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            if st.body[i] != FREE {
+                assert!(out[i].is_nan());
+                continue;
+            }
+            let (mut num, mut den) = (0.0, 0.0);
+            for j in 0..n {
+                if j == i {
+                    continue;
+                }
+                let d = st.min_image(st.pos[j] - st.pos[i]);
+                let r2 = d.length_squared();
+                if r2 < 9.0 {
+                    let wgt = (-0.5 * r2).exp();
+                    num += (st.vel[j].x - st.vel[i].x) * d.y * wgt;
+                    den += d.y * d.y * wgt;
+                }
+            }
+            let want = num / den;
+            worst = worst.max((out[i] - want).abs() / (1.0 + want.abs()));
+        }
+        eprintln!("width {w} ({cols} columns): worst relative difference {worst:.2e}");
+        assert!(worst < 1e-12, "width {w}: {worst:e}");
+    }
+}
+
 /// Γ̇ by pairs visited once (one thread) and by per-grain scans (a pool of
 /// two, above 4096 slots) agree to rounding on a noisy sheared packing with
 /// glued grains, and a pure shear gives γ̇ exactly by both.
@@ -754,13 +826,13 @@ fn gammadot_serial_pairs_match_parallel_scans() {
     let st = GrainStore::new(w, &grains, [0.0, (nz - 1) as f64]);
     let mut cells = CellList::default();
     cells.build(&st, 3.0);
-    let field = |threads: usize| {
+    let mut field = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         let mut out = vec![0.0; st.len()];
-        pool.install(|| shear_rate_field(&st, &cells, 1.0, 3.0, &mut out));
+        pool.install(|| shear_rate_field(&st, &mut cells, 1.0, 3.0, &mut out));
         out
     };
     let (a, b) = (field(1), field(2));
@@ -789,7 +861,7 @@ fn gammadot_serial_pairs_match_parallel_scans() {
             .build()
             .unwrap();
         let mut out = vec![0.0; clean.len()];
-        pool.install(|| shear_rate_field(&clean, &cells, 1.0, 3.0, &mut out));
+        pool.install(|| shear_rate_field(&clean, &mut cells, 1.0, 3.0, &mut out));
         for k in 0..clean.len() {
             if clean.body[k] == FREE {
                 assert!(

@@ -48,7 +48,7 @@ fn expect(st: &GrainStore, list: &NeighborList) -> Expect {
     let mut cells = CellList::default();
     cells.build(st, 3.0);
     let mut gd = vec![0.0; n];
-    shear_rate_field(st, &cells, 1.0, 3.0, &mut gd);
+    shear_rate_field(st, &mut cells, 1.0, 3.0, &mut gd);
     let by_id = |f: &dyn Fn(usize) -> f64| (0..n).map(|id| f(st.slot_of[id] as usize)).collect();
     Expect {
         kind: (0..n)

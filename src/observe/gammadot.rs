@@ -49,6 +49,22 @@ pub struct CellList {
     pub items: Vec<u32>,
     cell: Vec<u32>,
     fill: Vec<u32>,
+    /// x, z, u_x and mobility of `items[k]` at index k: the pair walk reads
+    /// these contiguous copies instead of gathering from the store.
+    #[serde(skip)]
+    sorted: Vec<Sorted>,
+    /// Numerator and denominator sums of Γ̇ in sorted order (scratch).
+    #[serde(skip)]
+    sums: Vec<[f64; 2]>,
+}
+
+/// One grain's copy in cell order, for the Γ̇ pair walk.
+#[derive(Debug, Default, Clone, Copy)]
+struct Sorted {
+    x: f64,
+    z: f64,
+    u: f64,
+    free: bool,
 }
 
 impl CellList {
@@ -93,6 +109,21 @@ impl CellList {
         }
     }
 
+    /// Copy x, z, u_x and mobility of every slot in cell order (the binning
+    /// of `build` is kept: the positions must be those it was built from).
+    fn gather(&mut self, st: &GrainStore) {
+        self.sorted.clear();
+        self.sorted.extend(self.items.iter().map(|&k| {
+            let k = k as usize;
+            Sorted {
+                x: st.pos[k].x,
+                z: st.pos[k].y,
+                u: st.vel[k].x,
+                free: st.body[k] == FREE,
+            }
+        }));
+    }
+
     /// The distinct x columns around `cx` (fewer than 3 when the grid is narrow).
     #[inline]
     fn columns(&self, cx: usize) -> ([usize; 3], usize) {
@@ -120,18 +151,125 @@ impl CellList {
     }
 }
 
+impl CellList {
+    /// Γ̇ at every slot into `out` by one pass over the pairs (needs at least
+    /// 3 x columns): each pair closer than `rc` is met once, from the lower
+    /// of its two cells in (z, x) order (own cell, the next one along x, the
+    /// three above), reading the contiguous sorted copies; the periodic image
+    /// is a fixed x shift per neighbour cell. Glued–glued pairs only add to
+    /// glued grains, whose Γ̇ is NaN, so no pair is tested for mobility.
+    fn pair_walk(&mut self, width: f64, inv2d2: f64, rc2: f64, out: &mut [f64]) {
+        let (nx, nz) = (self.nx, self.nz);
+        debug_assert!(nx >= 3);
+        let Self {
+            start,
+            items,
+            sorted: s,
+            sums,
+            ..
+        } = self;
+        sums.clear();
+        sums.resize(s.len(), [0.0; 2]);
+        let st = |c: usize| start[c] as usize;
+        for cz in 0..nz {
+            let row = cz * nx;
+            let above = (cz + 1 < nz).then_some(row + nx);
+            for cx in 0..nx {
+                let c = row + cx;
+                // neighbour ranges in sorted order with their x shifts; the
+                // first one (own cell onwards) starts after i
+                let mut rng = [(0usize, 0usize, 0.0f64); 4];
+                let mut nr = 0;
+                let own_end = if cx + 1 < nx { st(c + 2) } else { st(c + 1) };
+                if cx + 1 == nx {
+                    rng[nr] = (st(row), st(row + 1), width);
+                    nr += 1;
+                }
+                if let Some(b) = above {
+                    if cx == 0 {
+                        rng[nr] = (st(b), st(b + 2), 0.0);
+                        rng[nr + 1] = (st(b + nx - 1), st(b + nx), -width);
+                        nr += 2;
+                    } else if cx + 1 == nx {
+                        rng[nr] = (st(b + cx - 1), st(b + nx), 0.0);
+                        rng[nr + 1] = (st(b), st(b + 1), width);
+                        nr += 2;
+                    } else {
+                        rng[nr] = (st(b + cx - 1), st(b + cx + 2), 0.0);
+                        nr += 1;
+                    }
+                }
+                for i in st(c)..st(c + 1) {
+                    let si = s[i];
+                    let (mut num, mut den) = (0.0, 0.0);
+                    let mut visit = |j: usize, shift: f64, sums: &mut [[f64; 2]]| {
+                        let sj = s[j];
+                        let dx = sj.x + shift - si.x;
+                        let dz = sj.z - si.z;
+                        let r2 = dx * dx + dz * dz;
+                        if r2 < rc2 {
+                            let w = (-r2 * inv2d2).exp();
+                            let a = (sj.u - si.u) * dz * w;
+                            let b = dz * dz * w;
+                            num += a;
+                            den += b;
+                            let o = &mut sums[j];
+                            o[0] += a;
+                            o[1] += b;
+                        }
+                    };
+                    for j in i + 1..own_end {
+                        visit(j, 0.0, sums);
+                    }
+                    for &(a, b, shift) in &rng[..nr] {
+                        for j in a..b {
+                            visit(j, shift, sums);
+                        }
+                    }
+                    let o = &mut sums[i];
+                    o[0] += num;
+                    o[1] += den;
+                }
+            }
+        }
+        for (k, &slot) in items.iter().enumerate() {
+            let [num, den] = sums[k];
+            out[slot as usize] = if s[k].free && den > 0.0 {
+                num / den
+            } else {
+                f64::NAN
+            };
+        }
+    }
+}
+
 /// Γ̇ at every slot into `out` (NaN for glued grains and grains without a
 /// neighbour off their own z), weight width `delta`, cut at `rc`.
 ///
+/// `cells` must have been built from the positions of `st`, with cells at least `rc` wide.
+///
 /// On one thread (or below 4096 slots) each pair is visited once and its
 /// terms, the same for both grains, are added to both: half the distances
-/// and weights of a per-grain scan. On a pool each grain scans its own
-/// neighbourhood; the two orders of summation agree to rounding (~1e-15
-/// relative), and each is the same from run to run.
-pub fn shear_rate_field(st: &GrainStore, cells: &CellList, delta: f64, rc: f64, out: &mut [f64]) {
+/// and weights of a per-grain scan, over copies in cell order. On a pool
+/// each grain scans its own neighbourhood; the two orders of summation agree
+/// to rounding (~1e-15 relative), and each is the same from run to run.
+pub fn shear_rate_field(
+    st: &GrainStore,
+    cells: &mut CellList,
+    delta: f64,
+    rc: f64,
+    out: &mut [f64],
+) {
     let inv2d2 = 0.5 / (delta * delta);
     let rc2 = rc * rc;
-    if rayon::current_num_threads() == 1 || out.len() <= 4096 {
+    let serial = rayon::current_num_threads() == 1 || out.len() <= 4096;
+    if serial && cells.nx >= 3 && cells.items.len() == out.len() {
+        cells.gather(st);
+        cells.pair_walk(st.width, inv2d2, rc2, out);
+        return;
+    }
+    let cells = &*cells;
+    if serial {
         let n = out.len();
         let mut den = vec![0.0; n];
         out.fill(0.0);
@@ -269,7 +407,7 @@ impl ShearRateField {
         self.cells.build(st, rc);
         self.field.clear();
         self.field.resize(st.len(), f64::NAN);
-        shear_rate_field(st, &self.cells, self.spec.delta, rc, &mut self.field);
+        shear_rate_field(st, &mut self.cells, self.spec.delta, rc, &mut self.field);
     }
 
     /// Compute the field and record one sample; `cell` is the cell centre

@@ -364,7 +364,7 @@ impl Snapshots {
         self.gd_slot.resize(n, f64::NAN);
         if st.n_free > 0 {
             self.cells.build(st, rc);
-            shear_rate_field(st, &self.cells, delta, rc, &mut self.gd_slot);
+            shear_rate_field(st, &mut self.cells, delta, rc, &mut self.gd_slot);
         }
         debug_assert!(
             st.body
