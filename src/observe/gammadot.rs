@@ -151,6 +151,35 @@ impl CellList {
     }
 }
 
+/// `2^(j/64)` for j = 0..64, the table of [`exp_weight`].
+fn exp_table() -> &'static [f64; 64] {
+    static T: std::sync::OnceLock<[f64; 64]> = std::sync::OnceLock::new();
+    T.get_or_init(|| std::array::from_fn(|j| (j as f64 / 64.0).exp2()))
+}
+
+/// `exp(x)` for the Gaussian weights (x ≤ 0), inlined into the pair walk:
+/// `x = k ln2/64 + r`, `exp(x) = 2^(k div 64) · 2^((k mod 64)/64) · e^r`
+/// with |r| ≤ ln2/128 and e^r to fifth order (truncation 3e-17 relative);
+/// within a few ulp of libm's `exp` (tested). Below −700 it returns 0
+/// (libm: under 1e-304).
+#[inline(always)]
+fn exp_weight(x: f64, table: &[f64; 64]) -> f64 {
+    const INV_L: f64 = 64.0 / std::f64::consts::LN_2;
+    // fdlibm's split of ln 2 (the high part has 32 significant bits, so k·L_HI is exact)
+    const L_HI: f64 = 6.931_471_803_691_238_2e-1 / 64.0;
+    const L_LO: f64 = 1.908_214_929_270_587_7e-10 / 64.0;
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: adding it rounds to an integer
+    if x < -700.0 {
+        return 0.0;
+    }
+    let kf = (x * INV_L + MAGIC) - MAGIC;
+    let k = kf as i64;
+    let r = (x - kf * L_HI) - kf * L_LO;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0)))));
+    let scale = f64::from_bits((((k >> 6) + 1023) as u64) << 52);
+    scale * table[(k & 63) as usize] * p
+}
+
 impl CellList {
     /// Γ̇ at every slot into `out` by one pass over the pairs (needs at least
     /// 3 x columns): each pair closer than `rc` is met once, from the lower
@@ -160,6 +189,7 @@ impl CellList {
     /// glued grains, whose Γ̇ is NaN, so no pair is tested for mobility.
     fn pair_walk(&mut self, width: f64, inv2d2: f64, rc2: f64, out: &mut [f64]) {
         let (nx, nz) = (self.nx, self.nz);
+        let table = exp_table();
         debug_assert!(nx >= 3);
         let Self {
             start,
@@ -208,7 +238,7 @@ impl CellList {
                         let dz = sj.z - si.z;
                         let r2 = dx * dx + dz * dz;
                         if r2 < rc2 {
-                            let w = (-r2 * inv2d2).exp();
+                            let w = exp_weight(-r2 * inv2d2, table);
                             let a = (sj.u - si.u) * dz * w;
                             let b = dz * dz * w;
                             num += a;
@@ -750,5 +780,35 @@ pub fn shear_rate_field_system(
         if let Err(e) = g.write() {
             eprintln!("grains: cannot write the Γ̇ outputs: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The inlined exponential agrees with libm's to 6e-16 relative (3 ulp) from 0
+    /// down to −700, at powers of two, at the table's knots and between.
+    #[test]
+    fn exp_weight_matches_libm() {
+        let t = exp_table();
+        let mut worst: f64 = 0.0;
+        let mut x = 0.0;
+        while x > -700.0 {
+            for y in [x, x * 0.999_999_7, -(x * x) * 1e-6] {
+                let (a, b) = (exp_weight(y, t), y.exp());
+                worst = worst.max(((a - b) / b).abs());
+            }
+            x -= 0.000_731;
+        }
+        for k in 0..2000 {
+            let y = -(k as f64) * std::f64::consts::LN_2 / 64.0;
+            let (a, b) = (exp_weight(y, t), y.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert_eq!(exp_weight(0.0, t), 1.0);
+        assert_eq!(exp_weight(-800.0, t), 0.0);
+        eprintln!("worst relative difference to libm exp: {worst:.2e}");
+        assert!(worst < 6e-16, "{worst:e}");
     }
 }

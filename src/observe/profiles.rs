@@ -12,8 +12,16 @@ use std::f64::consts::PI;
 use std::path::PathBuf;
 
 /// Area of the disk of radius `r` centred at 0 lying below z = t.
+#[inline]
 pub fn disk_area_below(r: f64, t: f64) -> f64 {
-    let s = (t / r).clamp(-1.0, 1.0);
+    // outside the disk: the values the formula gives at s = ±1, exactly
+    if t <= -r {
+        return 0.0;
+    }
+    if t >= r {
+        return r * r * PI;
+    }
+    let s = t / r;
     r * r * (s.asin() + s * (1.0 - s * s).sqrt() + 0.5 * PI)
 }
 

@@ -324,9 +324,12 @@ impl Rheology {
             }
             let b0 = ((z - r) / bw).floor().max(0.0) as usize;
             let b1 = (((z + r) / bw).floor().max(0.0) as usize).min(nb - 1);
+            // each bin edge inside the disk is evaluated once
+            let mut below = disk_area_below(r, b0 as f64 * bw - z);
             for bb in b0..=b1 {
-                let lo = bb as f64 * bw - z;
-                out[bb * NCH + AREA] += disk_area_below(r, lo + bw) - disk_area_below(r, lo);
+                let above = disk_area_below(r, (bb + 1) as f64 * bw - z);
+                out[bb * NCH + AREA] += above - below;
+                below = above;
             }
         }
         out[nb * NCH] += half;
