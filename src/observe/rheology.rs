@@ -299,7 +299,8 @@ impl Rheology {
             }
             let z = st.pos[k].y - z0;
             let r = st.radius[k];
-            let b = (z / bw).floor();
+            // (for x ≥ 0, `x as usize` is ⌊x⌋; below 0 the test fails either way)
+            let b = z / bw;
             if b >= 0.0 && (b as usize) < nb {
                 let o = &mut out[b as usize * NCH..(b as usize + 1) * NCH];
                 let (m, v) = (st.mass[k], st.vel[k]);
@@ -322,8 +323,8 @@ impl Rheology {
                 o[FBX] += fb.x;
                 o[FBZ] += fb.y;
             }
-            let b0 = ((z - r) / bw).floor().max(0.0) as usize;
-            let b1 = (((z + r) / bw).floor().max(0.0) as usize).min(nb - 1);
+            let b0 = ((z - r) / bw).max(0.0) as usize;
+            let b1 = (((z + r) / bw).max(0.0) as usize).min(nb - 1);
             // each bin edge inside the disk is evaluated once
             let mut below = disk_area_below(r, b0 as f64 * bw - z);
             for bb in b0..=b1 {

@@ -33,7 +33,8 @@ pub fn split_segment(
     let (a, b) = if za <= zb { (za, zb) } else { (zb, za) };
     let len = b - a;
     if len <= 1e-12 * bw {
-        let k = (za / bw).floor();
+        // (for x ≥ 0, `x as usize` is ⌊x⌋; below 0 the test fails either way)
+        let k = za / bw;
         if k >= 0.0 && (k as usize) < nb {
             let base = k as usize * stride;
             for &(c, v) in channels {
@@ -42,12 +43,12 @@ pub fn split_segment(
         }
         return;
     }
-    let k0 = (a / bw).floor().max(0.0) as usize;
-    let k1f = (b / bw).floor();
-    if k1f < 0.0 {
+    // ⌊x⌋ clamped at 0 is `x.max(0) as usize`: no libm floor per contact
+    let k0 = (a / bw).max(0.0) as usize;
+    if b < 0.0 {
         return;
     }
-    let k1 = (k1f as usize).min(nb.saturating_sub(1));
+    let k1 = ((b / bw) as usize).min(nb.saturating_sub(1));
     for k in k0..=k1 {
         let lo = (k as f64 * bw).max(a);
         let hi = ((k + 1) as f64 * bw).min(b);
