@@ -56,6 +56,9 @@ pub struct CellList {
     /// Numerator and denominator sums of Γ̇ in sorted order (scratch).
     #[serde(skip)]
     sums: Vec<[f64; 2]>,
+    /// Candidates within the cut of the grain being walked (scratch).
+    #[serde(skip)]
+    hits: Vec<(u32, f64)>,
 }
 
 /// One grain's copy in cell order, for the Γ̇ pair walk.
@@ -196,6 +199,7 @@ impl CellList {
             items,
             sorted: s,
             sums,
+            hits,
             ..
         } = self;
         sums.clear();
@@ -229,32 +233,45 @@ impl CellList {
                         nr += 1;
                     }
                 }
+                // room for every candidate of a grain of this cell
+                let cap = (own_end - st(c)) + rng[..nr].iter().map(|r| r.1 - r.0).sum::<usize>();
+                if hits.len() <= cap {
+                    hits.resize(cap + 1, (0, 0.0));
+                }
                 for i in st(c)..st(c + 1) {
                     let si = s[i];
-                    let (mut num, mut den) = (0.0, 0.0);
-                    let mut visit = |j: usize, shift: f64, sums: &mut [[f64; 2]]| {
+                    // pass 1, no branch per candidate: keep those within rc
+                    // (the index always written, advanced only on a hit)
+                    let mut h = 0;
+                    let mut keep = |j: usize, shift: f64, hits: &mut [(u32, f64)]| {
                         let sj = s[j];
                         let dx = sj.x + shift - si.x;
                         let dz = sj.z - si.z;
                         let r2 = dx * dx + dz * dz;
-                        if r2 < rc2 {
-                            let w = exp_weight(-r2 * inv2d2, table);
-                            let a = (sj.u - si.u) * dz * w;
-                            let b = dz * dz * w;
-                            num += a;
-                            den += b;
-                            let o = &mut sums[j];
-                            o[0] += a;
-                            o[1] += b;
-                        }
+                        hits[h] = (j as u32, r2);
+                        h += (r2 < rc2) as usize;
                     };
                     for j in i + 1..own_end {
-                        visit(j, 0.0, sums);
+                        keep(j, 0.0, hits);
                     }
                     for &(a, b, shift) in &rng[..nr] {
                         for j in a..b {
-                            visit(j, shift, sums);
+                            keep(j, shift, hits);
                         }
+                    }
+                    // pass 2: the weights and sums of the kept pairs
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for &(j, r2) in &hits[..h] {
+                        let sj = s[j as usize];
+                        let dz = sj.z - si.z;
+                        let w = exp_weight(-r2 * inv2d2, table);
+                        let a = (sj.u - si.u) * dz * w;
+                        let b = dz * dz * w;
+                        num += a;
+                        den += b;
+                        let o = &mut sums[j as usize];
+                        o[0] += a;
+                        o[1] += b;
                     }
                     let o = &mut sums[i];
                     o[0] += num;
