@@ -1,7 +1,9 @@
 //! `grains sweep`: expansion of a sweep file (product, zip, labels, `set`),
 //! setting defaulted and nested/indexed fields, every input error with the
 //! sweep file's position, and tiny sweeps run for real: resume (completed
-//! points skipped, an interrupted one rerun), the results table's rows and
+//! points skipped, an interrupted one resumed from its checkpoint with the
+//! outputs of an uninterrupted run, a damaged checkpoint refused and the
+//! point rerun), the results table's rows and
 //! columns, `--jobs 2` against `--jobs 1`, programmatic sweeps, and the
 //! SLURM job-array script run task by task without SLURM.
 
@@ -552,11 +554,148 @@ fn kinds(events: &[SweepEvent]) -> Vec<String> {
         .map(|e| match e {
             SweepEvent::Skipped { index, .. } => format!("skip {index}"),
             SweepEvent::Started { index, .. } => format!("start {index}"),
+            SweepEvent::Resumed { index, .. } => format!("resume {index}"),
+            SweepEvent::Restarted { index, .. } => format!("restart {index}"),
             SweepEvent::Finished { index, status, .. } => format!("finish {index} {status}"),
         })
         .collect();
     v.sort();
     v
+}
+
+/// Stop the run of `point` in `dir` at `step`, as Ctrl-C would (checkpoint
+/// written, status `interrupted`), as a sweep would have run it.
+fn interrupt_point_at(point: &SweepPoint, dir: &Path, step: u64) {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("scenario.ron"), point.scenario.resolved_ron()).unwrap();
+    let mut sim = grains::sim::Simulation::new(
+        &point.scenario,
+        &grains::sim::SimOptions {
+            threads: 1,
+            out_dir: Some(dir.to_path_buf()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = sim
+        .run_until(
+            Some(dir),
+            Default::default(),
+            Arc::new(AtomicBool::new(false)),
+            &mut |_| {},
+            Some(step),
+        )
+        .unwrap();
+    assert_eq!(m.status, "interrupted");
+}
+
+/// The CSV outputs of a run folder, by name.
+fn csvs(dir: &Path) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read_to_string(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// A point stopped half-way through its measurement is resumed by the next
+/// sweep from its checkpoint, and its outputs are, byte for byte, those of
+/// the same point run without a stop; a point whose checkpoint is damaged
+/// is refused with the reason and run again from the start.
+#[test]
+fn sweep_resumes_an_interrupted_point_from_its_checkpoint() {
+    let dir = temp_dir("resume_ck");
+    let sw = tiny_sweep(&dir);
+    let reference = dir.join("reference");
+    let (opts, _) = recording(1, None);
+    sweep::run(&sw, &reference, &opts).unwrap();
+    let meta = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("meta.json")).unwrap()).unwrap()
+    };
+    let out = dir.join("out");
+    for k in [1, 2] {
+        let p = &sw.points[k];
+        let m = meta(&reference.join(&p.label));
+        let (steps, shear) = (
+            m["steps"].as_u64().unwrap(),
+            m["shear_steps"].as_u64().unwrap(),
+        );
+        // a quarter of the shear steps before the end: inside the measurement
+        interrupt_point_at(p, &out.join(&p.label), steps - shear / 4);
+        assert_eq!(point_state(&out.join(&p.label), p), "interrupted");
+    }
+    let ck = out.join(&sw.points[2].label).join("checkpoint.bin");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&ck, bytes).unwrap();
+
+    let (opts, events) = recording(1, None);
+    let t = sweep::run(&sw, &out, &opts).unwrap();
+    let ev = events.lock().unwrap().clone();
+    assert_eq!(
+        kinds(&ev),
+        [
+            "finish 1 completed",
+            "finish 2 completed",
+            "finish 3 completed",
+            "restart 3",
+            "resume 2",
+            "start 1",
+            "start 3"
+        ]
+    );
+    let step = ev
+        .iter()
+        .find_map(|e| match e {
+            SweepEvent::Resumed { step, .. } => Some(*step),
+            _ => None,
+        })
+        .unwrap();
+    let m = meta(&reference.join(&sw.points[1].label));
+    assert_eq!(
+        step,
+        m["steps"].as_u64().unwrap() - m["shear_steps"].as_u64().unwrap() / 4
+    );
+    let reason = ev
+        .iter()
+        .find_map(|e| match e {
+            SweepEvent::Restarted { reason, .. } => Some(reason.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert!(reason.contains("checkpoint"), "{reason}");
+    for p in &sw.points {
+        let (a, b) = (csvs(&reference.join(&p.label)), csvs(&out.join(&p.label)));
+        assert!(
+            a.len() >= 3,
+            "{:?}",
+            a.iter().map(|x| &x.0).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            a.iter().map(|x| &x.0).collect::<Vec<_>>(),
+            b.iter().map(|x| &x.0).collect::<Vec<_>>()
+        );
+        for ((name, x), (_, y)) in a.iter().zip(&b) {
+            assert!(
+                x == y,
+                "{}: {name} differs from the uninterrupted run",
+                p.label
+            );
+        }
+    }
+    let resumed = meta(&out.join(&sw.points[1].label));
+    assert_eq!(resumed["sessions"].as_u64(), Some(2));
+    assert_eq!(resumed["status"].as_str(), Some("completed"));
+    assert_eq!(t.get(1, "status"), Some("completed"));
 }
 
 #[test]
@@ -586,7 +725,8 @@ fn tiny_sweep_runs_resumes_and_tabulates() {
     );
     let first_meta = std::fs::read_to_string(out.join("speed=0.5/meta.json")).unwrap();
 
-    // second run: the completed point is skipped, the others run
+    // second run: the completed point is skipped, the interrupted one
+    // resumes from the checkpoint written as it stopped, the third runs
     let (opts, events) = recording(1, None);
     let t = sweep::run(&sw, &out, &opts).unwrap();
     assert_eq!(
@@ -594,8 +734,8 @@ fn tiny_sweep_runs_resumes_and_tabulates() {
         [
             "finish 2 completed",
             "finish 3 completed",
+            "resume 2",
             "skip 1",
-            "start 2",
             "start 3"
         ]
     );
@@ -743,6 +883,20 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
     sweep::run(&only_first, &out, &o).unwrap();
     let before = collect(&sw, &out, &Default::default());
     assert_eq!(before.get(1, "status"), Some("missing"));
+    // the third point stopped half-way through its measurement: its task
+    // resumes it from the checkpoint
+    let third = out.join(&sw.points[2].label);
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            dir.join("local")
+                .join(&sw.points[2].label)
+                .join("meta.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let stop_at = m["steps"].as_u64().unwrap() - m["shear_steps"].as_u64().unwrap() / 4;
+    interrupt_point_at(&sw.points[2], &third, stop_at);
 
     let opts = sweep::slurm::SlurmOptions {
         partition: Some("debug".into()),
@@ -776,7 +930,8 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
         "--output={}/logs/%A_%a.out",
         out.canonicalize().unwrap().display()
     )));
-    // every remaining point's scenario is in its folder, no run yet
+    // every remaining point's scenario is in its folder; the second has no
+    // run yet, the interrupted third keeps its run and checkpoint
     for p in &sw.points[1..] {
         let d = out.join(&p.label);
         assert_eq!(
@@ -785,8 +940,10 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
                 .scenario,
             p.scenario.scenario
         );
-        assert!(!d.join("meta.json").exists());
     }
+    assert!(!out.join(&sw.points[1].label).join("meta.json").exists());
+    assert_eq!(point_state(&third, &sw.points[2]), "interrupted");
+    assert!(third.join("checkpoint.bin").exists());
     // run the array's tasks by hand, as SLURM would
     for k in 0..w.tasks {
         let st = std::process::Command::new("bash")
@@ -794,12 +951,23 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
             .env("SLURM_ARRAY_TASK_ID", k.to_string())
             .output()
             .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(st.status.success(), "{err}");
+        assert_eq!(
+            err.contains(&format!(
+                "resuming {} at step {stop_at}",
+                third.canonicalize().unwrap().display()
+            )),
+            k == 1,
+            "task {k}: {err}"
         );
     }
+    // the resumed point's outputs are those of the uninterrupted local run
+    let (a, b) = (
+        csvs(&dir.join("local").join(&sw.points[2].label)),
+        csvs(&third),
+    );
+    assert_eq!(a, b);
     let t = collect(&sw, &out, &Default::default());
     assert_eq!(
         t.without(WALL_TIME_COLUMNS),

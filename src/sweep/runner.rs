@@ -1,8 +1,10 @@
 //! Running a sweep's points in parallel (one thread each), skipping the
-//! points already completed, and writing the results table as points finish.
+//! points already completed, resuming the interrupted ones from their
+//! checkpoints, and writing the results table as points finish.
 
 use super::table::{assemble, point_row, same_scenario};
 use super::{Sweep, SweepPoint};
+use crate::checkpoint::{CHECKPOINT_FILE, Checkpoint};
 use crate::error::GrainsError;
 use crate::plugin::PluginRegistry;
 use crate::sim::{RunOverrides, SimOptions, Simulation};
@@ -40,7 +42,31 @@ pub enum SweepEvent {
         /// The point's label.
         label: String,
     },
-    /// A run started.
+    /// The point's folder holds an interrupted (or killed) run of the same
+    /// scenario with its checkpoint: the run goes on from there.
+    Resumed {
+        /// 1-based index of the point.
+        index: usize,
+        /// Points in the sweep.
+        total: usize,
+        /// The point's label.
+        label: String,
+        /// The step the checkpoint was written at.
+        step: u64,
+    },
+    /// The point's checkpoint could not be used (another grains version, a
+    /// damaged file, ...): the run starts over (a `Started` follows).
+    Restarted {
+        /// 1-based index of the point.
+        index: usize,
+        /// Points in the sweep.
+        total: usize,
+        /// The point's label.
+        label: String,
+        /// Why the checkpoint was refused.
+        reason: String,
+    },
+    /// A run started from the beginning.
     Started {
         /// 1-based index of the point.
         index: usize,
@@ -74,6 +100,24 @@ impl fmt::Display for SweepEvent {
                 total,
                 label,
             } => write!(f, "[{index}/{total}] skip   {label} (completed earlier)"),
+            SweepEvent::Resumed {
+                index,
+                total,
+                label,
+                step,
+            } => write!(
+                f,
+                "[{index}/{total}] resume {label} from its checkpoint at step {step}"
+            ),
+            SweepEvent::Restarted {
+                index,
+                total,
+                label,
+                reason,
+            } => write!(
+                f,
+                "[{index}/{total}] cannot resume {label} ({reason}): starting over"
+            ),
             SweepEvent::Started {
                 index,
                 total,
@@ -125,37 +169,67 @@ fn io(e: std::io::Error, p: &Path) -> GrainsError {
 
 /// Make `dir` ready for a fresh run of `point`: the stale `meta.json` goes
 /// first (so that a run killed from here on is never taken as completed),
-/// then the point's resolved scenario is written as `scenario.ron`.
+/// then any checkpoint of an earlier run (so that the next sweep never
+/// resumes it), then the point's resolved scenario is written as
+/// `scenario.ron`.
 pub(crate) fn prepare_folder(dir: &Path, point: &SweepPoint) -> Result<(), GrainsError> {
     std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
-    let meta = dir.join("meta.json");
-    match std::fs::remove_file(&meta) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(io(e, &meta)),
+    for f in ["meta.json", CHECKPOINT_FILE] {
+        let f = dir.join(f);
+        match std::fs::remove_file(&f) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io(e, &f)),
+        }
     }
     let p = dir.join("scenario.ron");
     crate::output::write_atomic(&p, &point.scenario.resolved_ron()).map_err(|e| io(e, &p))
 }
 
-/// Run one point into its folder; returns (status, message).
-fn run_point(
+/// Whether the point's folder holds a run of its scenario that stopped
+/// before the end (`interrupted`, or `running`: killed) and a checkpoint.
+pub(crate) fn resumable(dir: &Path, point: &SweepPoint) -> bool {
+    matches!(point_state(dir, point).as_str(), "interrupted" | "running")
+        && dir.join(CHECKPOINT_FILE).is_file()
+}
+
+/// How a point's run was opened.
+enum Opened {
+    /// From the beginning.
+    Fresh,
+    /// From its checkpoint, written at this step.
+    Resumed(u64),
+    /// From the beginning, the checkpoint refused for this reason.
+    Restarted(String),
+}
+
+/// The point's simulation: resumed from its checkpoint when the folder
+/// holds a resumable run (the checkpoint's header must match the point's
+/// scenario, the grains version and one thread), else new in a fresh folder.
+fn open_point(
     point: &SweepPoint,
     dir: &Path,
     registry: &PluginRegistry,
-    stop: Arc<AtomicBool>,
-) -> Result<(String, Option<String>), GrainsError> {
+) -> Result<(Simulation, Opened), GrainsError> {
+    let opts = SimOptions {
+        threads: 1,
+        out_dir: Some(dir.to_path_buf()),
+        registry: registry.clone(),
+    };
+    let mut refused = None;
+    if resumable(dir, point) {
+        let path = dir.join(CHECKPOINT_FILE);
+        let resumed = Checkpoint::read(&path).and_then(|ck| {
+            Simulation::resume_from(&point.scenario, &ck, &opts).map(|s| (s, ck.header.step))
+        });
+        match resumed {
+            Ok((sim, step)) => return Ok((sim, Opened::Resumed(step))),
+            Err(e) => refused = Some(e.to_string()),
+        }
+    }
     prepare_folder(dir, point)?;
-    let mut sim = Simulation::new(
-        &point.scenario,
-        &SimOptions {
-            threads: 1,
-            out_dir: Some(dir.to_path_buf()),
-            registry: registry.clone(),
-        },
-    )?;
-    let meta = sim.run(Some(dir), RunOverrides::default(), stop, &mut |_| {})?;
-    Ok((meta.status, meta.failure.map(|d| d.message)))
+    let sim = Simulation::new(&point.scenario, &opts)?;
+    Ok((sim, refused.map_or(Opened::Fresh, Opened::Restarted)))
 }
 
 /// Run every point of `sweep` not yet completed into `out_dir/<label>/`,
@@ -231,14 +305,45 @@ pub fn run(
                     let Some(&i) = todo.get(k) else { break };
                     let p = &sweep.points[i];
                     let dir = out_dir.join(&p.label);
-                    emit(SweepEvent::Started {
+                    let t0 = Instant::now();
+                    let started = || SweepEvent::Started {
                         index: i + 1,
                         total,
                         label: p.label.clone(),
-                    });
-                    let t0 = Instant::now();
+                    };
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_point(p, &dir, &opts.registry, stop.clone())
+                        let (mut sim, how) = match open_point(p, &dir, &opts.registry) {
+                            Ok(x) => x,
+                            Err(e) => {
+                                emit(started());
+                                return Err(e);
+                            }
+                        };
+                        match how {
+                            Opened::Fresh => emit(started()),
+                            Opened::Resumed(step) => emit(SweepEvent::Resumed {
+                                index: i + 1,
+                                total,
+                                label: p.label.clone(),
+                                step,
+                            }),
+                            Opened::Restarted(reason) => {
+                                emit(SweepEvent::Restarted {
+                                    index: i + 1,
+                                    total,
+                                    label: p.label.clone(),
+                                    reason,
+                                });
+                                emit(started());
+                            }
+                        }
+                        let meta = sim.run(
+                            Some(&dir),
+                            RunOverrides::default(),
+                            stop.clone(),
+                            &mut |_| {},
+                        )?;
+                        Ok((meta.status, meta.failure.map(|d| d.message)))
                     }));
                     let (status, message) = match r {
                         Ok(Ok(x)) => x,

@@ -3,7 +3,7 @@
 //! are gathered afterwards with `grains sweep --collect` ([`super::collect`]).
 
 use super::Sweep;
-use super::runner::{point_state, prepare_folder};
+use super::runner::{point_state, prepare_folder, resumable};
 use crate::error::GrainsError;
 use std::path::{Path, PathBuf};
 
@@ -84,14 +84,23 @@ pub fn script(name: &str, dir: &Path, labels: &[String], o: &SlurmOptions) -> St
         ")\n\
          POINT_DIR=\"$SWEEP_DIR/${POINTS[$SLURM_ARRAY_TASK_ID]}\"\n\
          echo \"grains sweep task $SLURM_ARRAY_TASK_ID: $POINT_DIR on $(hostname)\"\n\
+         # an interrupted run goes on from its checkpoint; exit 3 is the\n\
+         # watchdog (the run failed: no restart), any other refusal starts over\n\
+         if [ -f \"$POINT_DIR/checkpoint.bin\" ]; then\n\
+         \x20 rc=0\n\
+         \x20 \"$GRAINS\" run \"$POINT_DIR/scenario.ron\" --resume \"$POINT_DIR\" --threads 1 || rc=$?\n\
+         \x20 if [ \"$rc\" -eq 0 ] || [ \"$rc\" -eq 3 ]; then exit \"$rc\"; fi\n\
+         \x20 echo \"grains sweep task $SLURM_ARRAY_TASK_ID: cannot resume (exit $rc), starting over\"\n\
+         fi\n\
          exec \"$GRAINS\" run \"$POINT_DIR/scenario.ron\" --out \"$POINT_DIR\" --threads 1\n",
     );
     s
 }
 
 /// Write every point's resolved scenario into `out_dir/<label>/scenario.ron`
-/// (points already completed are left alone) and `out_dir/sweep.sbatch`, a
-/// job array with one task per remaining point. Paths in the script are
+/// (points already completed, and interrupted runs with their checkpoint,
+/// are left alone) and `out_dir/sweep.sbatch`, a job array with one task per
+/// remaining point (an interrupted one resumes from its checkpoint). Paths in the script are
 /// absolute, so it can be submitted from anywhere.
 pub fn write(sweep: &Sweep, out_dir: &Path, o: &SlurmOptions) -> Result<SlurmWritten, GrainsError> {
     std::fs::create_dir_all(out_dir.join("logs")).map_err(|e| io(e, out_dir))?;
@@ -108,7 +117,10 @@ pub fn write(sweep: &Sweep, out_dir: &Path, o: &SlurmOptions) -> Result<SlurmWri
     for p in &sweep.points {
         let pd = dir.join(&p.label);
         if point_state(&pd, p) != "completed" {
-            prepare_folder(&pd, p)?;
+            // an interrupted run keeps its folder: its task resumes it
+            if !resumable(&pd, p) {
+                prepare_folder(&pd, p)?;
+            }
             labels.push(p.label.clone());
         }
     }
