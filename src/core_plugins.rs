@@ -392,6 +392,10 @@ impl SimPlugin for RheologyPlugin {
             b.out_dir.as_deref(),
         );
         b.insert_resource(r);
+        // plugins' pair forces (cohesion, ...) on the steps it samples
+        b.world
+            .resource_mut::<crate::observe::PairForceLog>()
+            .request_every(self.0.every);
         b.add_system(StepSet::Observe, crate::observe::rheology::rheology_system);
         b.persist_with::<crate::observe::Rheology>("rheology", crate::observe::Rheology::restore)?;
         Ok(())

@@ -357,6 +357,7 @@ impl Simulation {
         world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
         world.insert_resource(params);
         world.insert_resource(Clock::new(d.dt));
+        world.insert_resource(crate::observe::PairForceLog::default());
         world.insert_resource(RunState::default());
         spawn_zones(&mut world, s);
         // the run's own progress is kept like any plugin's state

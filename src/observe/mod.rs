@@ -6,6 +6,7 @@ pub mod energy;
 pub mod fits;
 pub mod gammadot;
 pub mod network;
+pub mod pair_log;
 pub mod plot;
 pub mod profiles;
 pub mod rheology;
@@ -14,6 +15,7 @@ pub mod stress;
 pub mod timeseries;
 
 pub use gammadot::ShearRateField;
+pub use pair_log::PairForceLog;
 pub use profiles::{Profiles, disk_area_below};
 pub use rheology::{Rheology, RheologyResult};
 pub use timeseries::{TimeRow, TimeSeries};

@@ -37,6 +37,7 @@ use crate::scenario::RheologySpec;
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
+use glam::DVec2;
 use std::path::PathBuf;
 
 const MASS: usize = 0;
@@ -147,6 +148,9 @@ pub struct Rheology {
     pub blocks: Blocks,
     /// Contact network buffers.
     pub network: Network,
+    /// Sum of the recorded extra pair forces on each slot (scratch).
+    #[serde(skip)]
+    extra_force: Vec<DVec2>,
     #[serde(skip)]
     path: Option<PathBuf>,
 }
@@ -213,6 +217,7 @@ impl Rheology {
             width: 0.0,
             blocks,
             network: Network::default(),
+            extra_force: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
         }
     }
@@ -254,6 +259,20 @@ impl Rheology {
     /// Accumulate one sample. `cell` is the cell centre and half gap when
     /// there are walls (`None`: centre 0, bins over the packing).
     pub fn sample(&mut self, st: &GrainStore, nl: &NeighborList, cell: Option<(f64, f64)>) {
+        self.sample_with(st, nl, &[], cell);
+    }
+
+    /// As [`Self::sample`], with pair forces from outside the contact law
+    /// (`(i, j, force on i)`, see [`PairForceLog`](super::PairForceLog)):
+    /// they enter the contact stress like contacts (along their branch
+    /// vectors) and are not counted as body forces.
+    pub fn sample_with(
+        &mut self,
+        st: &GrainStore,
+        nl: &NeighborList,
+        extra: &[(u32, u32, DVec2)],
+        cell: Option<(f64, f64)>,
+    ) {
         if self.nbins == 0 {
             self.setup(st, cell.map(|c| c.1));
         }
@@ -265,9 +284,37 @@ impl Rheology {
         let z0 = zc + self.z_lo;
         let self_z_lo = self.z_lo;
         let Self {
-            blocks, network, ..
+            blocks,
+            network,
+            extra_force,
+            ..
         } = self;
+        extra_force.clear();
+        extra_force.resize(st.len(), DVec2::ZERO);
         let out = blocks.sample_mut();
+        // pair forces from outside the contact law, as contacts
+        for &(i, j, fi) in extra {
+            let (i, j) = (i as usize, j as usize);
+            extra_force[i] += fi;
+            extra_force[j] -= fi;
+            let l = st.min_image(st.pos[j] - st.pos[i]);
+            let f = -fi; // force of i on j
+            let za = st.pos[i].y - z0;
+            split_segment(
+                out,
+                NCH,
+                nb,
+                bw,
+                za,
+                za + l.y,
+                &[
+                    (CXX, f.x * l.x),
+                    (CZZ, f.y * l.y),
+                    (CXZ, f.x * l.y),
+                    (CZX, f.y * l.x),
+                ],
+            );
+        }
         // contact stress, branch vectors split over bins
         for ((p, o), &state) in nl.pairs.iter().zip(&nl.out).zip(&nl.state) {
             if state == crate::broad_phase::OPEN {
@@ -319,7 +366,7 @@ impl Rheology {
                     o[NCNR] += network.contacts_nr[k] as f64;
                     o[NSNR] += network.sliding_nr[k] as f64;
                 }
-                let fb = st.force[k] - network.contact_force[k];
+                let fb = st.force[k] - network.contact_force[k] - extra_force[k];
                 o[FBX] += fb.x;
                 o[FBZ] += fb.y;
             }
@@ -680,12 +727,13 @@ pub fn rheology_system(
     store: Res<GrainStore>,
     list: Res<NeighborList>,
     clock: Res<Clock>,
+    log: Res<super::PairForceLog>,
     walls: Query<&WallBody>,
 ) {
     if clock.phase != Phase::Measure || clock.step % r.spec.every != 0 {
         return;
     }
-    r.sample(&store, &list, cell_of(&walls));
+    r.sample_with(&store, &list, log.for_step(clock.step), cell_of(&walls));
     if r.blocks.total_n % r.spec.write_every == 0 {
         if let Err(e) = r.write() {
             eprintln!("grains: cannot write the rheology outputs: {e}");

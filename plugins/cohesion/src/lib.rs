@@ -28,10 +28,15 @@
 //!
 //! The loop runs once per step over the list's pairs in order (contiguous,
 //! no allocation), in the `BodyForces` set, after the contact kernel has
-//! written the contact forces.
+//! written the contact forces. On the steps a stress observable samples
+//! (and only then) it records each bond's force in
+//! [`grains::observe::PairForceLog`], so that `Rheology`'s stress holds the
+//! cohesive forces with the contact forces.
 
 use bevy_ecs::prelude::*;
 use grains::broad_phase::NeighborList;
+use grains::clock::Clock;
+use grains::observe::PairForceLog;
 use grains::observe::energy::PluginEnergy;
 use grains::schedule::StepSet;
 use grains::store::{FREE, GrainStore};
@@ -100,12 +105,14 @@ pub fn escape_speed(e: f64, work_to_contact: f64, m_eff: f64) -> f64 {
 }
 
 /// Add the cohesive forces of every pair of the list within range to the
-/// grains' forces; returns the pairs' total potential energy when `ENERGY`
-/// (0 otherwise). One pass over the pairs in list order.
+/// grains' forces, recording each into `log` when given; returns the
+/// pairs' total potential energy when `ENERGY` (0 otherwise). One pass
+/// over the pairs in list order.
 pub fn add_cohesion<const ENERGY: bool>(
     st: &mut GrainStore,
     list: &NeighborList,
     c: &Cohesion,
+    mut log: Option<&mut PairForceLog>,
 ) -> f64 {
     let GrainStore {
         pos,
@@ -139,6 +146,9 @@ pub fn add_cohesion<const ENERGY: bool>(
         let f = (c.attraction(gap) / r) * d;
         force[i] += f;
         force[j] -= f;
+        if let Some(l) = log.as_deref_mut() {
+            l.push(p.i, p.j, f);
+        }
         if ENERGY {
             u += c.potential(gap);
         }
@@ -147,8 +157,15 @@ pub fn add_cohesion<const ENERGY: bool>(
 }
 
 /// The cohesive forces (set `BodyForces`).
-pub fn cohesion_system(mut store: ResMut<GrainStore>, list: Res<NeighborList>, c: Res<Cohesion>) {
-    add_cohesion::<false>(&mut store, &list, &c);
+pub fn cohesion_system(
+    mut store: ResMut<GrainStore>,
+    list: Res<NeighborList>,
+    c: Res<Cohesion>,
+    clock: Res<Clock>,
+    mut log: ResMut<PairForceLog>,
+) {
+    let rec = log.begin(&clock);
+    add_cohesion::<false>(&mut store, &list, &c, rec.then_some(&mut *log));
 }
 
 /// The cohesive forces, reporting their potential energy to the energy
@@ -157,9 +174,12 @@ pub fn cohesion_energy_system(
     mut store: ResMut<GrainStore>,
     list: Res<NeighborList>,
     c: Res<Cohesion>,
+    clock: Res<Clock>,
+    mut log: ResMut<PairForceLog>,
     mut energy: ResMut<PluginEnergy>,
 ) {
-    energy.potential += add_cohesion::<true>(&mut store, &list, &c);
+    let rec = log.begin(&clock);
+    energy.potential += add_cohesion::<true>(&mut store, &list, &c, rec.then_some(&mut *log));
 }
 
 impl SimPlugin for Cohesion {

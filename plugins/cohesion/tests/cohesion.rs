@@ -299,3 +299,57 @@ fn shipped_scenario_builds() {
     }
     assert!(n >= 1);
 }
+
+/// Mean over the bulk bins (more than 3 d inside the wall lines) of a
+/// `Rheology` profile column.
+fn bulk_mean(r: &grains::observe::RheologyResult, name: &str) -> f64 {
+    let half = r.scalar("half_gap").value;
+    let v: Vec<f64> =
+        r.z.iter()
+            .zip(r.values(name))
+            .filter(|(z, x)| z.abs() < half - 3.0 && x.is_finite())
+            .map(|(_, x)| x)
+            .collect();
+    assert!(v.len() >= 5, "{name}: {} bulk bins", v.len());
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// `Rheology`'s stress holds the cohesive bonds (recorded through
+/// `PairForceLog` on its sampling steps): in the sheared cohesive cell
+/// (F_c = P d) the bulk σ_zz and τ agree with the stresses the walls
+/// measure (measured: 0.4 % and 2.6 % apart), and the bonds do not show up
+/// as body forces. Without the bonds the contacts alone read
+/// σ_zz = 1.90 σ_wall and τ = 1.11 τ_wall (measured): the attraction puts
+/// the contact network under extra compression.
+#[test]
+fn rheology_stress_includes_the_cohesive_forces() {
+    let (sim, _) = shear_cell(Some(1.0), ", Rheology(every: 20, mu_c: 0.3)");
+    let r = sim.world.resource::<grains::observe::Rheology>().result();
+    let rows: Vec<_> = sim
+        .timeseries()
+        .unwrap()
+        .rows
+        .iter()
+        .filter(|r| r.phase == 2)
+        .collect();
+    let n = rows.len() as f64;
+    let sig_w = rows
+        .iter()
+        .map(|r| 0.5 * (r.sigma_top + r.sigma_bottom))
+        .sum::<f64>()
+        / n;
+    let tau_w = rows
+        .iter()
+        .map(|r| 0.5 * (r.tau_top + r.tau_bottom))
+        .sum::<f64>()
+        / n;
+    let (p, tau, fz) = (
+        bulk_mean(&r, "sigma_zz"),
+        bulk_mean(&r, "tau"),
+        bulk_mean(&r, "f_z"),
+    );
+    eprintln!("walls σ {sig_w:.4} τ {tau_w:.4}; bulk σ_zz {p:.4} τ {tau:.4} f_z {fz:.2e}");
+    assert!((p / sig_w - 1.0).abs() < 0.04, "σ_zz {p} vs walls {sig_w}");
+    assert!((tau / tau_w - 1.0).abs() < 0.06, "τ {tau} vs walls {tau_w}");
+    assert!(fz.abs() < 0.02 * sig_w, "no body force in the bulk: {fz}");
+}
