@@ -132,6 +132,18 @@ fn static_packing_frictionless_contacts_and_stress_by_hand() {
             assert!((dz[b] - (4.0 - znr[b])).abs() < 1e-12);
         }
     }
+    // over all grains (the paper's δZ): 4 − Z in every bin with grains, and
+    // different from the non-rattler value where a bin holds rattlers
+    let (dza, z) = (r.values("dZ_all"), r.values("Z"));
+    let (mut n, mut differ) = (0, 0);
+    for b in 0..dza.len() {
+        if z[b].is_finite() {
+            assert!((dza[b] - (4.0 - z[b])).abs() < 1e-12);
+            n += 1;
+            differ += usize::from(!((dza[b] - dz[b]).abs() < 1e-9));
+        }
+    }
+    assert!(n >= 3 && differ >= 1, "{n} bins, {differ} with rattlers");
 
     // stress by hand
     let st = sim.store();
@@ -246,11 +258,15 @@ fn static_packing_frictional_rattlers_and_sliding() {
     assert!((dz_global - 2.0 / 15.0).abs() < 1e-9);
     // per bin: δZ = 3 + ζ_nr − Z_nr
     let (dz, znr, zetanr) = (r.values("dZ"), r.values("Z_nr"), r.values("zeta_nr"));
+    let (dza, z, zeta) = (r.values("dZ_all"), r.values("Z"), r.values("zeta"));
     let mut n = 0;
     for b in 0..dz.len() {
         if znr[b].is_finite() {
             assert!((dz[b] - (3.0 + zetanr[b] - znr[b])).abs() < 1e-12);
             n += 1;
+        }
+        if zeta[b].is_finite() {
+            assert!((dza[b] - (3.0 + zeta[b] - z[b])).abs() < 1e-12);
         }
     }
     assert!(n >= 2);

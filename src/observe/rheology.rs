@@ -11,9 +11,12 @@
 //!   number I = |γ̇| d/√(P/ρ), τ/P, Y = τ/(μ_c P), φ(z) (exact disk areas);
 //! * contact network (see [`super::network`]): Z per grain with and without
 //!   rattlers, the rattler fraction, the sliding fraction ζ (all contacts and
-//!   non-rattler contacts), and δZ = 4 − Z_nr (frictionless) or
-//!   3 + ζ_nr − Z_nr (frictional), from the non-rattler network;
-//! * scalars: `A cosh(z/ξ)` fitted to δZ, γ̇_m at the centre, the positions
+//!   non-rattler contacts), and the distance to isostaticity two ways:
+//!   `dZ_all` = 4 − Z (frictionless) or 3 + ζ − Z (frictional) over all
+//!   grains and contacts (the paper's definition), and `dZ` = 4 − Z_nr or
+//!   3 + ζ_nr − Z_nr over the non-rattler network (undefined, or negative,
+//!   where flowing hypostatic packings leave few non-rattlers);
+//! * scalars: `A cosh(z/ξ)` fitted to δZ (`dZ_all`), γ̇_m at the centre, the positions
 //!   z_b where |Y| comes down through 1 from each wall and γ̇_b = mean |γ̇|
 //!   there, and the relaxation length ℓ of `a e^{z/ℓ} + b e^{−z/ℓ}` fitted to
 //!   γ̇ between them (all only inside `fit_margin` from the walls).
@@ -64,7 +67,7 @@ const MZ: usize = 19;
 const NCH: usize = 20;
 
 /// Names and units of the profile columns, in output order.
-pub const PROFILE_COLUMNS: [(&str, &str); 25] = [
+pub const PROFILE_COLUMNS: [(&str, &str); 26] = [
     ("u", "sqrt(P/rho)"),
     ("gammadot", "sqrt(P/rho)/d"),
     ("I", "-"),
@@ -86,6 +89,7 @@ pub const PROFILE_COLUMNS: [(&str, &str); 25] = [
     ("zeta", "-"),
     ("zeta_nr", "-"),
     ("dZ", "contacts/grain"),
+    ("dZ_all", "contacts/grain"),
     ("f_x", "P/d"),
     ("f_z", "P/d"),
     ("grains", "grains/bin/sample"),
@@ -434,10 +438,15 @@ impl Rheology {
             } else {
                 4.0 - c[16][b]
             };
-            c[21][b] = o[FBX] / norm;
-            c[22][b] = o[FBZ] / norm;
-            c[23][b] = o[NG] / n.max(1) as f64;
-            c[24][b] = m / n.max(1) as f64;
+            c[21][b] = if frictional {
+                3.0 + c[18][b] - c[15][b]
+            } else {
+                4.0 - c[15][b]
+            };
+            c[22][b] = o[FBX] / norm;
+            c[23][b] = o[FBZ] / norm;
+            c[24][b] = o[NG] / n.max(1) as f64;
+            c[25][b] = m / n.max(1) as f64;
         }
         // u is the velocity at the mass centre of each bin's grains: use
         // those abscissae, so that a linear u(z) gives its slope exactly
@@ -483,7 +492,7 @@ impl Rheology {
                 ell = fits::fit_exp_relaxation(&z, &bulk, 0.05, 1.0e3).ell;
             }
         }
-        let dz = fits::fit_cosh(&z, &masked(&cols[20]), 0.1, 1.0e3);
+        let dz = fits::fit_cosh(&z, &masked(&cols[21]), 0.1, 1.0e3);
         let mean_in = |col: &Vec<f64>, w: &dyn Fn(usize) -> f64| {
             let (mut a, mut b) = (0.0, 0.0);
             for k in 0..nb {
@@ -558,7 +567,8 @@ impl Rheology {
              # errors: standard error of {} block means of {} samples each (block averaging)\n\
              # stress compressive-positive, P = sigma_zz, tau = -sigma_xz; f = body-force density\n\
              # Z counts mobile-mobile and mobile-wall contacts per mobile grain; _nr: without rattlers \
-             (fewer than {} contacts, iterated); zeta: sliding fraction (|f_t| >= (1-{:e}) mu_p f_n)\n",
+             (fewer than {} contacts, iterated); zeta: sliding fraction (|f_t| >= (1-{:e}) mu_p f_n)\n\
+             # dZ_all = 3 + zeta - Z (frictional) or 4 - Z (frictionless), all grains; dZ: the same from the _nr columns\n",
             self.spec.every,
             r.samples,
             r.n_blocks,
@@ -674,7 +684,8 @@ impl Rheology {
             &[("zeta", "ζ"), ("zeta_nr", "ζ (no rattlers)")],
         )?;
         // δZ with its cosh fit
-        let (dz, dze) = col("dZ");
+        let (dz, dze) = col("dZ_all");
+        let (dznr, dznre) = col("dZ");
         let (a, xi) = (r.scalar("dZ_cosh_A").value, r.scalar("dZ_cosh_xi").value);
         let fit: Vec<f64> = z.iter().map(|&z| a * (z / xi).cosh()).collect();
         let label = format!("A cosh(z/ξ): A = {a:.3}, ξ = {xi:.2}");
@@ -685,10 +696,16 @@ impl Rheology {
             "δZ",
             &[
                 Curve {
-                    label: "δZ",
+                    label: "δZ (all grains)",
                     x: &z,
                     y: &dz,
                     err: Some(&dze),
+                },
+                Curve {
+                    label: "δZ without rattlers",
+                    x: &z,
+                    y: &dznr,
+                    err: Some(&dznre),
                 },
                 Curve {
                     label: &label,
