@@ -43,8 +43,9 @@ enum Cmd {
         #[arg(long)]
         strain: Option<f64>,
         /// Continue the run in this folder from its checkpoint (with the
-        /// scenario, plan and thread count it was started with; a SCENARIO
-        /// given too must be the same).
+        /// scenario and plan it was started with, and its thread count
+        /// unless --threads names another; a SCENARIO given too must be the
+        /// same).
         #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
         resume: Option<PathBuf>,
     },
@@ -207,6 +208,12 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                         ck.header.step,
                         ck.header.phase
                     );
+                    if sim.threads != ck.header.threads {
+                        eprintln!(
+                            "grains: on {} threads (the checkpoint's run used {}): the same                              trajectory; Γ̇ above 4096 grains sums in another order (rounding)",
+                            sim.threads, ck.header.threads
+                        );
+                    }
                     (l, dir, sim)
                 }
                 None => {

@@ -233,8 +233,12 @@ pub struct RunState {
     pub sessions: u64,
 }
 
-/// Whether a checkpoint header fits this grains, scenario and thread count.
-fn check_header(h: &Header, loaded: &LoadedScenario, threads: usize) -> Result<(), String> {
+/// Whether a checkpoint header fits this grains and scenario. Any thread
+/// count may continue it: trajectories and every reduction are independent
+/// of it (fixed chunks, fixed-order sums); only Γ̇ above 4096 slots on more
+/// than one thread sums in another order (rounding, see
+/// `observe::gammadot::shear_rate_field`).
+fn check_header(h: &Header, loaded: &LoadedScenario) -> Result<(), String> {
     if h.grains_version != env!("CARGO_PKG_VERSION") {
         return Err(format!(
             "written by grains {}, this is grains {}: a checkpoint is only resumed by the version that wrote it",
@@ -258,12 +262,6 @@ fn check_header(h: &Header, loaded: &LoadedScenario, threads: usize) -> Result<(
         return Err(format!(
             "written for another scenario than {} (resolved form, line {n}: `{a}` here, `{b}` in the checkpoint)",
             loaded.origin
-        ));
-    }
-    if threads != h.threads {
-        return Err(format!(
-            "written by a run on {} threads, asked to continue on {threads}: resume with the same --threads (or 0 for the checkpoint's)",
-            h.threads
         ));
     }
     Ok(())
@@ -917,18 +915,16 @@ impl Simulation {
     }
 
     /// Restore the state of a checkpoint into this simulation, which must
-    /// have been built from the same scenario with the same thread count.
+    /// have been built from the same scenario (on any thread count).
     /// Every registered key must be in the checkpoint and every key of the
     /// checkpoint registered, and every value decode as its type (checked
     /// before anything is applied). An error while applying (an appended
     /// output shorter than recorded) leaves the simulation partly restored:
     /// drop it.
     pub fn restore(&mut self, ck: &Checkpoint) -> Result<(), GrainsError> {
-        check_header(&ck.header, &self.loaded, self.threads).map_err(|message| {
-            GrainsError::Checkpoint {
-                path: String::new(),
-                message,
-            }
+        check_header(&ck.header, &self.loaded).map_err(|message| GrainsError::Checkpoint {
+            path: String::new(),
+            message,
         })?;
         let err = |message: String| GrainsError::Checkpoint {
             path: String::new(),
@@ -1003,7 +999,7 @@ impl Simulation {
         } else {
             opts.threads
         };
-        check_header(&ck.header, loaded, threads).map_err(|message| GrainsError::Checkpoint {
+        check_header(&ck.header, loaded).map_err(|message| GrainsError::Checkpoint {
             path: String::new(),
             message,
         })?;

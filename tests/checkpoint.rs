@@ -215,6 +215,82 @@ fn resumed_in_every_phase_is_bit_identical() {
     }
 }
 
+/// A cell large enough for the parallel paths (1200 grains: several
+/// contact-kernel row chunks, more than one gather chunk), the observables
+/// of `SCENARIO`.
+const WIDE: &str = r#"(
+    name: "ckpt_wide",
+    seed: 8,
+    grains: (count: 1200),
+    cell: (width: 30.0), contact: (stiffness: 2e3),
+    walls: (speed: 1.0),
+    run: (warmup_strain: 0.04, strain: 0.08),
+    forcing: [BufferLayers(amplitude: 0.3, thickness: 3.0, sigma: 1.0)],
+    observables: [
+        TimeSeries(every: 50),
+        EnergyBudget(every: 100),
+        Rheology(every: 20, mu_c: Some(0.3), write_every: 50),
+        ShearRateField(every: 40, bulk_margin: 2.0, write_every: 30),
+    ],
+)"#;
+
+/// Stopped on two threads and resumed on one, then stopped on one and
+/// resumed on two, a run ends bit-identical to the uninterrupted one-thread
+/// run: store, every registered state, every output file. (Γ̇ differs by
+/// rounding between thread counts only above 4096 slots.)
+#[test]
+fn resumed_on_other_thread_counts_is_bit_identical() {
+    let l = LoadedScenario::from_str(WIDE, "ckpt_wide.ron").unwrap();
+    let on = |d: &Path, threads| SimOptions { threads, ..opts(d) };
+    let da = fresh_dir("wide_full");
+    let mut full = Simulation::new(&l, &on(&da, 1)).unwrap();
+    let m = full
+        .run(Some(&da), RunOverrides::default(), no_stop(), &mut |_| {})
+        .unwrap();
+    assert_eq!(m.status, "completed");
+    assert!(full.store().len() > 1024);
+    let rs = full.world.resource::<RunState>().clone();
+    let prep = m.prepare.as_ref().unwrap().steps;
+    let stops = [
+        (prep + rs.warm_steps / 2 + 1, 2),
+        (prep + rs.warm_steps + rs.measure_steps / 2 + 5, 1),
+    ];
+    let db = fresh_dir("wide_pieces");
+    let mut sim = Simulation::new(&l, &on(&db, stops[0].1)).unwrap();
+    for (k, &(at, threads)) in stops.iter().enumerate() {
+        assert_eq!(sim.threads, threads);
+        let m = sim
+            .run_until(
+                Some(&db),
+                RunOverrides::default(),
+                no_stop(),
+                &mut |_| {},
+                Some(at),
+            )
+            .unwrap();
+        assert_eq!(m.status, "interrupted");
+        drop(sim);
+        // the next session on the other thread count
+        let next = 3 - threads;
+        sim = Simulation::resume(&l, &db.join(CHECKPOINT_FILE), &on(&db, next)).unwrap();
+        assert_eq!(sim.clock().step, at, "stop {k}");
+    }
+    assert_eq!(sim.threads, 2);
+    let m = sim
+        .run(Some(&db), RunOverrides::default(), no_stop(), &mut |_| {})
+        .unwrap();
+    assert_eq!(m.status, "completed");
+    assert_same_store(&full, &sim);
+    assert_same_state(&mut full, &mut sim);
+    drop(full);
+    drop(sim);
+    let (oa, ob) = (outputs(&da), outputs(&db));
+    assert_eq!(oa, ob, "outputs differ");
+    for d in [da, db] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn restart_without_the_contact_history_diverges() {
     // the comparison above can fail: lose one piece of state (the tangential
@@ -431,16 +507,18 @@ fn bad_checkpoints_are_refused_with_clear_errors() {
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&st.stderr).contains("another scenario"));
-    // another thread count
-    let m = refusal(Simulation::resume(
-        &l,
-        &path,
-        &SimOptions {
-            threads: 2,
-            ..opts(&d)
-        },
-    ));
-    assert!(m.contains("1 threads") && m.contains("on 2"), "{m}");
+    // another thread count is accepted (see `resumed_on_other_thread_counts_is_bit_identical`)
+    assert!(
+        Simulation::resume(
+            &l,
+            &path,
+            &SimOptions {
+                threads: 2,
+                ..opts(&d)
+            },
+        )
+        .is_ok()
+    );
     // a missing checkpoint
     let m = refusal(Simulation::resume(&l, &d.join("nothing.bin"), &opts(&d)));
     assert!(m.contains("no checkpoint"), "{m}");
