@@ -294,6 +294,51 @@ fn field_spec() -> ShearRateFieldSpec {
     }
 }
 
+/// The reference γ̇ of the Γ̇ outputs: by default the central line's (the
+/// paper's γ̇), which in a flow faster near the walls is the slower central
+/// shear rate; `reference: Bulk` takes the mean over the bulk instead;
+/// `gamma_ref` overrides both. Piecewise-linear u(z): slope 0.2 for
+/// |z| < 5 (Γ̇ exact on the central line, whose neighbours within 3δ stay
+/// inside), 1.0 beyond.
+#[test]
+fn gammadot_reference_is_the_central_line_by_default() {
+    let g = lattice(3);
+    let mut st = GrainStore::new(20.0, &g, [0.0, 0.0]);
+    let (g1, g2) = (0.2, 1.0);
+    for k in 0..st.len() {
+        let z = st.pos[k].y;
+        let u = if z.abs() < 5.0 {
+            g1 * z
+        } else {
+            z.signum() * 5.0 * g1 + g2 * (z - z.signum() * 5.0)
+        };
+        st.vel[k] = DVec2::new(u, 0.0);
+    }
+    let run = |spec: ShearRateFieldSpec| {
+        let mut f = ShearRateField::new(spec, None);
+        f.sample(&st, None, 0.0, 0.0);
+        f.sample(&st, None, 1.0, 0.0);
+        f
+    };
+    let central = run(field_spec());
+    let reference = central.gamma_ref();
+    eprintln!("central-line reference {reference:.12}");
+    assert!((reference - g1).abs() < 1e-10, "{reference}");
+    assert!(central.spacetime.iter().filter(|x| x.is_finite()).count() >= 10);
+    let bulk = run(ShearRateFieldSpec {
+        reference: grains::scenario::GammaReference::Bulk,
+        ..field_spec()
+    });
+    let b = bulk.gamma_ref();
+    eprintln!("bulk reference {b:.4} (mean {:.4})", bulk.mean[0]);
+    assert!((b - bulk.mean[0]).abs() < 1e-12 && b > 1.5 * g1, "{b}");
+    let fixed = run(ShearRateFieldSpec {
+        gamma_ref: Some(0.7),
+        ..field_spec()
+    });
+    assert_eq!(fixed.gamma_ref(), 0.7);
+}
+
 /// Γ̇ is exactly 0 for a uniform flow, exactly γ̇ for u = a + γ̇ z, and
 /// exactly −ω for a rigid rotation (u = −ω (z − z0), w = ω (x − x0)); the
 /// rotation's γ̇(z) from the profile is −ω too. The cell list finds the same

@@ -164,13 +164,13 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             &format!("{kind}_gammadot"),
             g,
             0.0,
-            "reference gammadot (time mean of <Gamma_dot>)",
+            "reference gammadot of the run (gammadot_timeseries.csv header)",
         );
         numbers.put(
             &format!("{kind}_mean_over_gammadot"),
             m,
             0.0,
-            "1 by construction",
+            "time mean of <Gamma_dot>/gammadot (1 when the bulk shears like the central line)",
         );
         numbers.put(
             &format!("{kind}_std_mean"),

@@ -12,7 +12,8 @@
 //! from both walls), the space average ⟨Γ̇⟩ and the spatial standard
 //! deviation δΓ̇, and the mean Γ̇ of the grains of the central band
 //! (|z − z_c| < band/2) in x bins: the space-time diagram. Outputs, scaled by
-//! the reference γ̇ (`gamma_ref`, or the time average of ⟨Γ̇⟩):
+//! the reference γ̇ (`gamma_ref`, or by default the time average of the
+//! central line's Γ̇, the paper's γ̇; `reference: Bulk` for that of ⟨Γ̇⟩):
 //! `gammadot_timeseries.csv`, `gammadot_spacetime.csv` (+ PNG, blue −40 γ̇ to
 //! red +40 γ̇), `gammadot_pdf.csv` (+ PNG on log axes: ⟨Γ̇⟩, δΓ̇, and δΓ̇ at
 //! the times |⟨Γ̇⟩| ≥ `event_threshold` · γ̇) and `gammadot_summary.csv`
@@ -23,7 +24,7 @@ use super::plot::{Curve, plot_curves, plot_image};
 use super::rheology::cell_of;
 use crate::clock::{Clock, Phase};
 use crate::output::write_atomic;
-use crate::scenario::ShearRateFieldSpec;
+use crate::scenario::{GammaReference, ShearRateFieldSpec};
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
@@ -298,8 +299,9 @@ impl CellList {
 /// On one thread (or below 4096 slots) each pair is visited once and its
 /// terms, the same for both grains, are added to both: half the distances
 /// and weights of a per-grain scan, over copies in cell order. On a pool
-/// each grain scans its own neighbourhood; the two orders of summation agree
-/// to rounding (~1e-15 relative), and each is the same from run to run.
+/// (and for periods under 3 cells wide) each grain scans its own
+/// neighbourhood; the two orders of summation agree to rounding (~1e-15
+/// relative), and each is the same from run to run.
 pub fn shear_rate_field(
     st: &GrainStore,
     cells: &mut CellList,
@@ -315,47 +317,10 @@ pub fn shear_rate_field(
         cells.pair_walk(st.width, inv2d2, rc2, out);
         return;
     }
+    // per-grain scans: on a pool, and for periods narrower than 3 cells
+    // (where a neighbour column can be the same column on both sides)
     let cells = &*cells;
-    if serial {
-        let n = out.len();
-        let mut den = vec![0.0; n];
-        out.fill(0.0);
-        for i in 0..n {
-            let free_i = st.body[i] == FREE;
-            let pi = st.pos[i];
-            let ui = st.vel[i].x;
-            cells.for_each_near(pi, |j| {
-                let free_j = st.body[j] == FREE;
-                if j <= i || !(free_i || free_j) {
-                    return;
-                }
-                let d = st.min_image(st.pos[j] - pi);
-                let r2 = d.length_squared();
-                if r2 >= rc2 {
-                    return;
-                }
-                let w = (-r2 * inv2d2).exp();
-                let a = (st.vel[j].x - ui) * d.y * w;
-                let b = d.y * d.y * w;
-                if free_i {
-                    out[i] += a;
-                    den[i] += b;
-                }
-                if free_j {
-                    out[j] += a;
-                    den[j] += b;
-                }
-            });
-        }
-        for (k, (o, &dk)) in out.iter_mut().zip(&den).enumerate() {
-            *o = if st.body[k] == FREE && dk > 0.0 {
-                *o / dk
-            } else {
-                f64::NAN
-            };
-        }
-        return;
-    }
+    let table = exp_table();
     let one = |i: usize, o: &mut f64| {
         if st.body[i] != FREE {
             *o = f64::NAN;
@@ -373,17 +338,22 @@ pub fn shear_rate_field(
             if r2 >= rc2 {
                 return;
             }
-            let w = (-r2 * inv2d2).exp();
+            let w = exp_weight(-r2 * inv2d2, table);
             num += (st.vel[j].x - ui) * d.y * w;
             den += d.y * d.y * w;
         });
         *o = if den > 0.0 { num / den } else { f64::NAN };
     };
-    out.par_chunks_mut(1024).enumerate().for_each(|(c, ch)| {
+    let chunk = |(c, ch): (usize, &mut [f64])| {
         for (k, o) in ch.iter_mut().enumerate() {
             one(c * 1024 + k, o);
         }
-    });
+    };
+    if serial {
+        out.chunks_mut(1024).enumerate().for_each(chunk);
+    } else {
+        out.par_chunks_mut(1024).enumerate().for_each(chunk);
+    }
 }
 
 /// The Γ̇ observable.
@@ -512,17 +482,31 @@ impl ShearRateField {
         }
     }
 
-    /// The reference γ̇: `gamma_ref` or the time average of ⟨Γ̇⟩.
+    /// The reference γ̇: `gamma_ref`, else (`reference`) the time average of
+    /// the space-time diagram's values (the mean Γ̇ of the central band, x
+    /// bin by x bin) or of ⟨Γ̇⟩ over the bulk.
     pub fn gamma_ref(&self) -> f64 {
         self.spec.gamma_ref.unwrap_or_else(|| {
-            let v: Vec<f64> = self
-                .mean
-                .iter()
-                .copied()
-                .filter(|x| x.is_finite())
-                .collect();
+            let src = match self.spec.reference {
+                GammaReference::CentralLine => &self.spacetime,
+                GammaReference::Bulk => &self.mean,
+            };
+            let v: Vec<f64> = src.iter().copied().filter(|x| x.is_finite()).collect();
             v.iter().sum::<f64>() / v.len().max(1) as f64
         })
+    }
+
+    /// What the reference γ̇ is, for the output headers.
+    fn gamma_ref_source(&self) -> String {
+        let sp = &self.spec;
+        match (sp.gamma_ref, sp.reference) {
+            (Some(_), _) => "gamma_ref".into(),
+            (None, GammaReference::CentralLine) => format!(
+                "time average of Gamma_dot on the central line, |z - z_c| < {} d",
+                0.5 * sp.band
+            ),
+            (None, GammaReference::Bulk) => "time average of <Gamma_dot> over the bulk".into(),
+        }
     }
 
     /// Block-averaged time means of ⟨Γ̇⟩ and δΓ̇, and the block length in samples.
@@ -576,11 +560,7 @@ impl ShearRateField {
             sp.every,
             sp.bulk_margin,
             g,
-            if sp.gamma_ref.is_some() {
-                "gamma_ref"
-            } else {
-                "time average of <Gamma_dot>"
-            }
+            self.gamma_ref_source()
         );
         // time series
         let mut s = head.clone();

@@ -588,6 +588,19 @@ impl Default for RheologySpec {
     }
 }
 
+/// The reference shear rate γ̇ of the Γ̇ outputs, measured in the run.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum GammaReference {
+    /// The time average of the mean Γ̇ of the central band (`band`), the
+    /// line of the space-time diagram: the paper's γ̇ ("the space average of
+    /// Γ̇ in the centre of the shear cell gives the average shear rate γ̇").
+    #[default]
+    CentralLine,
+    /// The time average of ⟨Γ̇⟩ over the bulk (`bulk_margin`), which in a
+    /// cell with buffer layers includes their faster shear.
+    Bulk,
+}
+
 /// Settings of the local shear-rate field Γ̇ (`observe::gammadot`).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -606,9 +619,11 @@ pub struct ShearRateFieldSpec {
     /// ⟨Γ̇⟩ and δΓ̇ are taken over the grains farther than this (in d) from
     /// both walls' grain centre lines (the whole packing without walls).
     pub bulk_margin: f64,
-    /// The reference shear rate γ̇ that scales the outputs; `None` uses the
-    /// time average of ⟨Γ̇⟩.
+    /// The reference shear rate γ̇ that scales the outputs; `None` takes it
+    /// from the run as `reference` says.
     pub gamma_ref: Option<f64>,
+    /// Which time average is γ̇ when `gamma_ref` is not given.
+    pub reference: GammaReference,
     /// The colour scale of the space-time image spans ±this · γ̇ (paper: 40).
     pub colour_range: f64,
     /// δΓ̇ is also histogrammed over the times where |⟨Γ̇⟩| ≥ this · γ̇ (paper: 5).
@@ -631,6 +646,7 @@ impl Default for ShearRateFieldSpec {
             x_bin: 1.0,
             bulk_margin: 3.0,
             gamma_ref: None,
+            reference: GammaReference::CentralLine,
             colour_range: 40.0,
             event_threshold: 5.0,
             pdf_bins: 40,
