@@ -701,6 +701,30 @@ impl Simulation {
         }
     }
 
+    /// [`Self::run`] to the end: the scenario's plan, no stop flag, no
+    /// progress callback (tests, scripts, library use).
+    pub fn run_to_end(&mut self, out_dir: Option<&Path>) -> Result<Meta, GrainsError> {
+        self.run(
+            out_dir,
+            RunOverrides::default(),
+            Arc::new(AtomicBool::new(false)),
+            &mut |_| {},
+        )
+    }
+
+    /// [`Self::run_until`] `step` with the scenario's plan, as if interrupted
+    /// there (with a run folder, the checkpoint is written): a test or a
+    /// script stopping a run at a chosen step.
+    pub fn run_to_step(&mut self, out_dir: Option<&Path>, step: u64) -> Result<Meta, GrainsError> {
+        self.run_until(
+            out_dir,
+            RunOverrides::default(),
+            Arc::new(AtomicBool::new(false)),
+            &mut |_| {},
+            Some(step),
+        )
+    }
+
     /// Run all phases, writing the run folder as it goes; continues where
     /// the run is when the simulation was restored from a checkpoint.
     pub fn run(

@@ -5,13 +5,11 @@
 //! with clear errors.
 
 use grains::checkpoint::{CHECKPOINT_FILE, Checkpoint};
-use grains::sim::{RunOverrides, RunState};
+use grains::sim::RunState;
 use grains::{GrainsError, LoadedScenario, SimOptions, Simulation};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// A small frictional cell with a pressure step, buffer forces and every
 /// observable, so that every registered piece of state matters.
@@ -49,10 +47,6 @@ fn opts(dir: &Path) -> SimOptions {
         out_dir: Some(dir.to_path_buf()),
         ..Default::default()
     }
-}
-
-fn no_stop() -> Arc<AtomicBool> {
-    Arc::new(AtomicBool::new(false))
 }
 
 /// Every file of a run folder except the checkpoint and `meta.json`.
@@ -159,9 +153,7 @@ fn resumed_in_every_phase_is_bit_identical() {
     let l = loaded();
     let da = fresh_dir("full");
     let mut full = Simulation::new(&l, &opts(&da)).unwrap();
-    let m = full
-        .run(Some(&da), RunOverrides::default(), no_stop(), &mut |_| {})
-        .unwrap();
+    let m = full.run_to_end(Some(&da)).unwrap();
     assert_eq!(m.status, "completed");
     assert!(
         da.join(CHECKPOINT_FILE).exists(),
@@ -180,15 +172,7 @@ fn resumed_in_every_phase_is_bit_identical() {
     let mut sim = Simulation::new(&l, &opts(&db)).unwrap();
     for (k, &(at, phase)) in stops.iter().enumerate() {
         assert_ne!(at % l.scenario.run.checkpoint_every, 0);
-        let m = sim
-            .run_until(
-                Some(&db),
-                RunOverrides::default(),
-                no_stop(),
-                &mut |_| {},
-                Some(at),
-            )
-            .unwrap();
+        let m = sim.run_to_step(Some(&db), at).unwrap();
         assert_eq!(m.status, "interrupted");
         assert_eq!(m.sessions, k as u64 + 1);
         assert_eq!(sim.clock().step, at);
@@ -198,9 +182,7 @@ fn resumed_in_every_phase_is_bit_identical() {
         sim = Simulation::resume(&l, &db.join(CHECKPOINT_FILE), &opts(&db)).unwrap();
         assert_eq!(sim.clock().step, at);
     }
-    let m = sim
-        .run(Some(&db), RunOverrides::default(), no_stop(), &mut |_| {})
-        .unwrap();
+    let m = sim.run_to_end(Some(&db)).unwrap();
     assert_eq!(m.status, "completed");
     assert_eq!(m.sessions, 4);
     assert_same_store(&full, &sim);
@@ -244,9 +226,7 @@ fn resumed_on_other_thread_counts_is_bit_identical() {
     let on = |d: &Path, threads| SimOptions { threads, ..opts(d) };
     let da = fresh_dir("wide_full");
     let mut full = Simulation::new(&l, &on(&da, 1)).unwrap();
-    let m = full
-        .run(Some(&da), RunOverrides::default(), no_stop(), &mut |_| {})
-        .unwrap();
+    let m = full.run_to_end(Some(&da)).unwrap();
     assert_eq!(m.status, "completed");
     assert!(full.store().len() > 1024);
     let rs = full.world.resource::<RunState>().clone();
@@ -259,15 +239,7 @@ fn resumed_on_other_thread_counts_is_bit_identical() {
     let mut sim = Simulation::new(&l, &on(&db, stops[0].1)).unwrap();
     for (k, &(at, threads)) in stops.iter().enumerate() {
         assert_eq!(sim.threads, threads);
-        let m = sim
-            .run_until(
-                Some(&db),
-                RunOverrides::default(),
-                no_stop(),
-                &mut |_| {},
-                Some(at),
-            )
-            .unwrap();
+        let m = sim.run_to_step(Some(&db), at).unwrap();
         assert_eq!(m.status, "interrupted");
         drop(sim);
         // the next session on the other thread count
@@ -276,9 +248,7 @@ fn resumed_on_other_thread_counts_is_bit_identical() {
         assert_eq!(sim.clock().step, at, "stop {k}");
     }
     assert_eq!(sim.threads, 2);
-    let m = sim
-        .run(Some(&db), RunOverrides::default(), no_stop(), &mut |_| {})
-        .unwrap();
+    let m = sim.run_to_end(Some(&db)).unwrap();
     assert_eq!(m.status, "completed");
     assert_same_store(&full, &sim);
     assert_same_state(&mut full, &mut sim);
@@ -427,14 +397,7 @@ fn folder_with_checkpoint(name: &str) -> (LoadedScenario, PathBuf) {
     let l = loaded();
     let d = fresh_dir(name);
     let mut sim = Simulation::new(&l, &opts(&d)).unwrap();
-    sim.run_until(
-        Some(&d),
-        RunOverrides::default(),
-        no_stop(),
-        &mut |_| {},
-        Some(300),
-    )
-    .unwrap();
+    sim.run_to_step(Some(&d), 300).unwrap();
     (l, d)
 }
 

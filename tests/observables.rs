@@ -18,7 +18,6 @@ use grains::store::{FREE, GrainInit, GrainStore};
 use grains::{LoadedScenario, SimOptions, Simulation};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 /// Contact separation of the hand-built clusters (overlap 0.01 for d = 1).
@@ -515,14 +514,7 @@ fn run_cell(src: &str, dir: Option<std::path::PathBuf>) -> Simulation {
     )
     .unwrap();
     let t0 = std::time::Instant::now();
-    let meta = sim
-        .run(
-            None,
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-        )
-        .unwrap();
+    let meta = sim.run_to_end(None).unwrap();
     eprintln!(
         "run: {} steps in {:.1} s",
         meta.steps,

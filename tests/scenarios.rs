@@ -15,8 +15,6 @@
 
 use grains::{LoadedScenario, SimOptions, Simulation};
 use serde::Deserialize;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -61,14 +59,7 @@ fn run_one(path: &std::path::Path) -> Result<(), String> {
             return Err(format!("system {s} scheduled but should not be"));
         }
     }
-    let meta = sim
-        .run(
-            None,
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-        )
-        .map_err(|e| e.to_string())?;
+    let meta = sim.run_to_end(None).map_err(|e| e.to_string())?;
     if meta.status != "completed" {
         return Err(format!("run ended {}: {:?}", meta.status, meta.failure));
     }

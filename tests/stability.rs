@@ -4,7 +4,6 @@
 //! blow the run up.
 
 use grains::{LoadedScenario, SimOptions, Simulation};
-use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 const CELL: &str = r#"(
@@ -32,14 +31,7 @@ fn run(src: &str, out: Option<&std::path::Path>) -> (Simulation, grains::sim::Me
         ..opts()
     };
     let mut sim = Simulation::new(&l, &o).unwrap();
-    let meta = sim
-        .run(
-            out,
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-        )
-        .unwrap();
+    let meta = sim.run_to_end(out).unwrap();
     (sim, meta)
 }
 

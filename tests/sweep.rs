@@ -577,15 +577,7 @@ fn interrupt_point_at(point: &SweepPoint, dir: &Path, step: u64) {
         },
     )
     .unwrap();
-    let m = sim
-        .run_until(
-            Some(dir),
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-            Some(step),
-        )
-        .unwrap();
+    let m = sim.run_to_step(Some(dir), step).unwrap();
     assert_eq!(m.status, "interrupted");
 }
 

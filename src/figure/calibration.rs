@@ -11,7 +11,7 @@
 //! linear intercept.
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style, draw};
+use super::draw::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, figure_dir, run_plan};
 use crate::error::GrainsError;
 use crate::theory::fit::{fit_linear_rheology, fit_local};
@@ -212,18 +212,14 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         ],
         &csv_cols,
     )?;
-    let png = dir.join("calibration.png");
-    draw(
-        &png,
-        &panels.into_iter().map(PanelKind::Plot).collect::<Vec<_>>(),
-        3,
-        (1500, 500),
-    )?;
-    Ok(FigureOutput {
+    let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv],
+        FigureName::Calibration,
+        &panels,
+        (3, (1500, 500)),
+        vec![csv],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

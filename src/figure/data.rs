@@ -395,6 +395,14 @@ impl Numbers {
     }
 }
 
+/// Write a figure's CSV text atomically, an I/O error naming the file.
+pub fn write_text(path: &Path, text: &str) -> Result<(), GrainsError> {
+    crate::output::write_atomic(path, text).map_err(|e| GrainsError::Io {
+        message: e.to_string(),
+        path: path.display().to_string(),
+    })
+}
+
 /// Write a CSV of columns (`header` names them; all columns the same length).
 pub fn write_columns(
     path: &Path,

@@ -12,7 +12,7 @@
 //!   else the linear χ.
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style, draw};
+use super::draw::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, figure_dir, run_plan};
 use crate::error::GrainsError;
 use crate::theory::NonLocal;
@@ -227,18 +227,13 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
     )?;
     let curves = dir.join("ell_theory.csv");
     write_columns(&curves, "theory curves ell(Y) in d", &header, &csv_lines)?;
-    let png = dir.join("ell.png");
-    draw(
-        &png,
-        &[PanelKind::Plot(panel), PanelKind::Plot(log_panel)],
-        2,
-        (1400, 560),
-    )?;
-    Ok(FigureOutput {
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv, curves],
+        FigureName::Ell,
+        &[PanelKind::Plot(panel), PanelKind::Plot(log_panel)],
+        (2, (1400, 560)),
+        vec![csv, curves],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

@@ -8,8 +8,8 @@
 //! calibrated μ_c (labels only: δZ and its fit do not depend on μ_c).
 //! Runs are told apart by their μ_p (frictional when > 0).
 
-use super::data::{Numbers, RunData};
-use super::draw::{Panel, PanelKind, Series, Style, draw};
+use super::data::{Numbers, RunData, write_text};
+use super::draw::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, figure_dir, run_plan};
 use crate::error::GrainsError;
 use crate::observe::fits::fit_cosh;
@@ -152,22 +152,15 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         "all runs",
     );
     let csv_path = dir.join("fig1.csv");
-    crate::output::write_atomic(&csv_path, &csv).map_err(|e| GrainsError::Io {
-        message: e.to_string(),
-        path: csv_path.display().to_string(),
-    })?;
-    let png = dir.join("fig1.png");
-    draw(
-        &png,
-        &panels.into_iter().map(PanelKind::Plot).collect::<Vec<_>>(),
-        2,
-        (1400, 560),
-    )?;
-    Ok(FigureOutput {
+    write_text(&csv_path, &csv)?;
+    let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv_path],
+        FigureName::Fig1,
+        &panels,
+        (2, (1400, 560)),
+        vec![csv_path],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

@@ -10,7 +10,7 @@
 //! 1/ratio(H_m, H_b, ℓ(Y_b), ℓ(Y_m)) with H_b = (z_b,top − z_b,bottom)/2 − H_m.
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style, draw};
+use super::draw::{Panel, PanelKind, Series, Style};
 use super::{
     FigureName, FigureOptions, FigureOutput, calibration_for, chi_for, figure_dir, run_plan,
 };
@@ -282,18 +282,14 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         &header,
         &cols,
     )?;
-    let png = dir.join("fig2.png");
-    draw(
-        &png,
-        &panels.into_iter().map(PanelKind::Plot).collect::<Vec<_>>(),
-        3,
-        (1500, 520),
-    )?;
-    Ok(FigureOutput {
+    let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv],
+        FigureName::Fig2,
+        &panels,
+        (3, (1500, 520)),
+        vec![csv],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

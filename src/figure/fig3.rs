@@ -11,7 +11,7 @@
 //! (γ̇_m has the sign of Y_m).
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style, draw};
+use super::draw::{Panel, PanelKind, Series, Style};
 use super::fig2::{MrRun, analyse_mr, half_height};
 use super::{
     FigureName, FigureOptions, FigureOutput, calibration_for, chi_for, figure_dir, run_plan,
@@ -260,18 +260,13 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         &names,
         &curves,
     )?;
-    let png = dir.join("fig3.png");
-    draw(
-        &png,
-        &[PanelKind::Plot(pa), PanelKind::Plot(pb)],
-        2,
-        (1400, 560),
-    )?;
-    Ok(FigureOutput {
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv, th],
+        FigureName::Fig3,
+        &[PanelKind::Plot(pa), PanelKind::Plot(pb)],
+        (2, (1400, 560)),
+        vec![csv, th],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

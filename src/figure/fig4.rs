@@ -7,8 +7,8 @@
 //! standard deviation and excess kurtosis of ⟨Γ̇⟩/γ̇ (stretched tails:
 //! large kurtosis), the most probable δΓ̇/γ̇, and the fraction of event times.
 
-use super::data::{Numbers, Table};
-use super::draw::{Image, Panel, PanelKind, Series, Style, draw};
+use super::data::{Numbers, Table, write_text};
+use super::draw::{Image, Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, figure_dir, run_plan};
 use crate::error::GrainsError;
 
@@ -205,20 +205,17 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         numbers.put(&format!("{kind}_samples"), ratio.len() as f64, 0.0, "");
     }
     let csv_path = dir.join("fig4.csv");
-    crate::output::write_atomic(&csv_path, &csv).map_err(|e| GrainsError::Io {
-        message: e.to_string(),
-        path: csv_path.display().to_string(),
-    })?;
-    let png = dir.join("fig4.png");
+    write_text(&csv_path, &csv)?;
     let mut panels: Vec<PanelKind> = images.into_iter().map(PanelKind::Image).collect();
     panels.push(PanelKind::Plot(pc));
     panels.push(PanelKind::Plot(pd));
-    draw(&png, &panels, 2, (1400, 1100))?;
-    Ok(FigureOutput {
+    FigureOutput::finish(
         dir,
-        png,
-        csv: vec![csv_path],
+        FigureName::Fig4,
+        &panels,
+        (2, (1400, 1100)),
+        vec![csv_path],
         numbers,
-        runs: outcomes,
-    })
+        outcomes,
+    )
 }

@@ -144,6 +144,30 @@ pub struct FigureOutput {
     pub runs: Vec<RunOutcome>,
 }
 
+impl FigureOutput {
+    /// The end of every figure: draw `panels` into `dir/NAME.png` (`ncols`
+    /// per row, `size` in pixels) beside its CSVs, already written.
+    pub(crate) fn finish(
+        dir: PathBuf,
+        name: FigureName,
+        panels: &[draw::PanelKind],
+        (ncols, size): (usize, (u32, u32)),
+        csv: Vec<PathBuf>,
+        numbers: Numbers,
+        runs: Vec<RunOutcome>,
+    ) -> Result<Self, GrainsError> {
+        let png = dir.join(format!("{}.png", name.name()));
+        draw::draw(&png, panels, ncols, size)?;
+        Ok(Self {
+            dir,
+            png,
+            csv,
+            numbers,
+            runs,
+        })
+    }
+}
+
 /// The calibrated constants a figure draws its theory with.
 #[derive(Debug, Clone, Copy)]
 pub struct Calibration {

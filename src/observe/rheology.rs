@@ -296,52 +296,38 @@ impl Rheology {
         extra_force.clear();
         extra_force.resize(st.len(), DVec2::ZERO);
         let out = blocks.sample_mut();
+        // the stress of a pair force (`f` on i), its branch vector split over bins
+        let pair_stress = |out: &mut [f64], i: usize, j: usize, f_on_i: DVec2| {
+            let l = st.min_image(st.pos[j] - st.pos[i]);
+            let f = -f_on_i; // force of i on j
+            let za = st.pos[i].y - z0;
+            split_segment(
+                out,
+                NCH,
+                nb,
+                bw,
+                za,
+                za + l.y,
+                &[
+                    (CXX, f.x * l.x),
+                    (CZZ, f.y * l.y),
+                    (CXZ, f.x * l.y),
+                    (CZX, f.y * l.x),
+                ],
+            );
+        };
+        // contacts
+        for ((p, o), &state) in nl.pairs.iter().zip(&nl.out).zip(&nl.state) {
+            if state != crate::broad_phase::OPEN {
+                pair_stress(out, p.i as usize, p.j as usize, o.f);
+            }
+        }
         // pair forces from outside the contact law, as contacts
         for &(i, j, fi) in extra {
             let (i, j) = (i as usize, j as usize);
             extra_force[i] += fi;
             extra_force[j] -= fi;
-            let l = st.min_image(st.pos[j] - st.pos[i]);
-            let f = -fi; // force of i on j
-            let za = st.pos[i].y - z0;
-            split_segment(
-                out,
-                NCH,
-                nb,
-                bw,
-                za,
-                za + l.y,
-                &[
-                    (CXX, f.x * l.x),
-                    (CZZ, f.y * l.y),
-                    (CXZ, f.x * l.y),
-                    (CZX, f.y * l.x),
-                ],
-            );
-        }
-        // contact stress, branch vectors split over bins
-        for ((p, o), &state) in nl.pairs.iter().zip(&nl.out).zip(&nl.state) {
-            if state == crate::broad_phase::OPEN {
-                continue;
-            }
-            let (i, j) = (p.i as usize, p.j as usize);
-            let l = st.min_image(st.pos[j] - st.pos[i]);
-            let f = -o.f; // force of i on j
-            let za = st.pos[i].y - z0;
-            split_segment(
-                out,
-                NCH,
-                nb,
-                bw,
-                za,
-                za + l.y,
-                &[
-                    (CXX, f.x * l.x),
-                    (CZZ, f.y * l.y),
-                    (CXZ, f.x * l.y),
-                    (CZX, f.y * l.x),
-                ],
-            );
+            pair_stress(out, i, j, fi);
         }
         // grains: kinematics, area, network, body forces
         for k in 0..st.len() {

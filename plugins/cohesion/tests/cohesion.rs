@@ -11,8 +11,6 @@ use grains::store::{FREE, GrainInit};
 use grains::{GrainsError, LoadedScenario, SimOptions, Simulation};
 use grains_cohesion::{Cohesion, escape_speed};
 use std::f64::consts::PI;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 const E: f64 = 0.5;
 const KN: f64 = 1.0e4;
@@ -174,19 +172,14 @@ fn shear_cell(cohesion: Option<f64>, extra_obs: &str) -> (Simulation, grains::si
     );
     let l = LoadedScenario::from_str(&src, "test").unwrap();
     let mut sim = Simulation::new(&l, &opts()).unwrap();
-    let meta = sim
-        .run(
-            None,
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-        )
-        .unwrap();
+    let meta = sim.run_to_end(None).unwrap();
     assert_eq!(meta.status, "completed", "{:?}", meta.failure);
     (sim, meta)
 }
 
-fn mean_friction(sim: &Simulation) -> f64 {
+/// Time means over the measurement of the walls' normal and shear stresses
+/// (top and bottom averaged).
+fn wall_stresses(sim: &Simulation) -> (f64, f64) {
     let rows: Vec<_> = sim
         .timeseries()
         .unwrap()
@@ -194,11 +187,17 @@ fn mean_friction(sim: &Simulation) -> f64 {
         .iter()
         .filter(|r| r.phase == 2)
         .collect();
-    let tau: f64 = rows.iter().map(|r| 0.5 * (r.tau_top + r.tau_bottom)).sum();
+    let n = rows.len() as f64;
     let sig: f64 = rows
         .iter()
         .map(|r| 0.5 * (r.sigma_top + r.sigma_bottom))
         .sum();
+    let tau: f64 = rows.iter().map(|r| 0.5 * (r.tau_top + r.tau_bottom)).sum();
+    (sig / n, tau / n)
+}
+
+fn mean_friction(sim: &Simulation) -> f64 {
+    let (sig, tau) = wall_stresses(sim);
     tau / sig
 }
 
@@ -325,24 +324,7 @@ fn bulk_mean(r: &grains::observe::RheologyResult, name: &str) -> f64 {
 fn rheology_stress_includes_the_cohesive_forces() {
     let (sim, _) = shear_cell(Some(1.0), ", Rheology(every: 20, mu_c: 0.3)");
     let r = sim.world.resource::<grains::observe::Rheology>().result();
-    let rows: Vec<_> = sim
-        .timeseries()
-        .unwrap()
-        .rows
-        .iter()
-        .filter(|r| r.phase == 2)
-        .collect();
-    let n = rows.len() as f64;
-    let sig_w = rows
-        .iter()
-        .map(|r| 0.5 * (r.sigma_top + r.sigma_bottom))
-        .sum::<f64>()
-        / n;
-    let tau_w = rows
-        .iter()
-        .map(|r| 0.5 * (r.tau_top + r.tau_bottom))
-        .sum::<f64>()
-        / n;
+    let (sig_w, tau_w) = wall_stresses(&sim);
     let (p, tau, fz) = (
         bulk_mean(&r, "sigma_zz"),
         bulk_mean(&r, "tau"),

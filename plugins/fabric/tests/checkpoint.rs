@@ -3,11 +3,9 @@
 //! as an uninterrupted one; a checkpoint without them is refused.
 
 use grains::checkpoint::{CHECKPOINT_FILE, Checkpoint};
-use grains::sim::{RunOverrides, RunState};
+use grains::sim::RunState;
 use grains::{LoadedScenario, SimOptions, Simulation};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 const SCENARIO: &str = r#"(
     grains: (count: 150), cell: (width: 10.0), contact: (stiffness: 2e3), walls: (speed: 1.0),
@@ -31,40 +29,26 @@ fn opts(d: &Path) -> SimOptions {
     }
 }
 
-fn go() -> Arc<AtomicBool> {
-    Arc::new(AtomicBool::new(false))
-}
-
 #[test]
 fn fabric_sums_round_trip_through_a_checkpoint() {
     let l = LoadedScenario::from_str(SCENARIO, "fabric.ron").unwrap();
     let da = dir("full");
     let mut full = Simulation::new(&l, &opts(&da)).unwrap();
     assert!(full.checkpoint_keys().iter().any(|k| k == "fabric"));
-    full.run(Some(&da), RunOverrides::default(), go(), &mut |_| {})
-        .unwrap();
+    full.run_to_end(Some(&da)).unwrap();
     let rs = full.world.resource::<RunState>().clone();
     let at = rs.prepare.as_ref().unwrap().steps + rs.warm_steps + rs.measure_steps / 2 + 3;
     drop(full); // writes fabric.csv
 
     let db = dir("stopped");
     let mut sim = Simulation::new(&l, &opts(&db)).unwrap();
-    let m = sim
-        .run_until(
-            Some(&db),
-            RunOverrides::default(),
-            go(),
-            &mut |_| {},
-            Some(at),
-        )
-        .unwrap();
+    let m = sim.run_to_step(Some(&db), at).unwrap();
     assert_eq!(m.status, "interrupted");
     drop(sim);
     let path = db.join(CHECKPOINT_FILE);
     let ck = Checkpoint::read(&path).unwrap();
     let mut sim = Simulation::resume(&l, &path, &opts(&db)).unwrap();
-    sim.run(Some(&db), RunOverrides::default(), go(), &mut |_| {})
-        .unwrap();
+    sim.run_to_end(Some(&db)).unwrap();
     drop(sim);
     let f = |d: &Path| std::fs::read_to_string(d.join("fabric.csv")).unwrap();
     let (a, b) = (f(&da), f(&db));

@@ -7,8 +7,6 @@ use grains::store::{FREE, GrainInit};
 use grains::{LoadedScenario, SimOptions, Simulation};
 use grains_fabric::{Fabric, FabricBin, principal};
 use std::f64::consts::PI;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// Contact separation of the hand-built packings (overlap 0.01 for d = 1).
 const S: f64 = 0.99;
@@ -144,14 +142,7 @@ fn sheared(speed: f64, dir: Option<std::path::PathBuf>) -> Simulation {
     );
     let l = LoadedScenario::from_str(&src, "test").unwrap();
     let mut sim = Simulation::new(&l, &opts(dir)).unwrap();
-    let meta = sim
-        .run(
-            None,
-            Default::default(),
-            Arc::new(AtomicBool::new(false)),
-            &mut |_| {},
-        )
-        .unwrap();
+    let meta = sim.run_to_end(None).unwrap();
     assert_eq!(meta.status, "completed");
     sim
 }

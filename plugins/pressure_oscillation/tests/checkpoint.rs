@@ -3,12 +3,10 @@
 //! uninterrupted one, and a checkpoint without that state is refused.
 
 use grains::checkpoint::{CHECKPOINT_FILE, Checkpoint};
-use grains::sim::{RunOverrides, RunState};
+use grains::sim::RunState;
 use grains::{LoadedScenario, SimOptions, Simulation};
 use grains_pressure_oscillation::BASE_PRESSURE_KEY;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 const SCENARIO: &str = r#"(
     grains: (count: 150), cell: (width: 10.0), contact: (stiffness: 2e3), walls: (speed: 1.0),
@@ -32,10 +30,6 @@ fn opts(d: &Path) -> SimOptions {
     }
 }
 
-fn go() -> Arc<AtomicBool> {
-    Arc::new(AtomicBool::new(false))
-}
-
 fn pos_bits(s: &Simulation) -> Vec<(u64, u64)> {
     s.store()
         .pos
@@ -54,8 +48,7 @@ fn base_pressure_round_trips_through_a_checkpoint() {
             .iter()
             .any(|k| k == BASE_PRESSURE_KEY)
     );
-    full.run(Some(&da), RunOverrides::default(), go(), &mut |_| {})
-        .unwrap();
+    full.run_to_end(Some(&da)).unwrap();
     let rs = full.world.resource::<RunState>().clone();
     let prep = rs.prepare.as_ref().unwrap().steps;
     // stop half way through the measurement, long after P_0 was read
@@ -63,15 +56,7 @@ fn base_pressure_round_trips_through_a_checkpoint() {
 
     let db = dir("stopped");
     let mut sim = Simulation::new(&l, &opts(&db)).unwrap();
-    let m = sim
-        .run_until(
-            Some(&db),
-            RunOverrides::default(),
-            go(),
-            &mut |_| {},
-            Some(at),
-        )
-        .unwrap();
+    let m = sim.run_to_step(Some(&db), at).unwrap();
     assert_eq!(m.status, "interrupted");
     drop(sim);
     let path = db.join(CHECKPOINT_FILE);
@@ -79,8 +64,7 @@ fn base_pressure_round_trips_through_a_checkpoint() {
     assert!(ck.entries.contains_key(BASE_PRESSURE_KEY));
 
     let mut sim = Simulation::resume(&l, &path, &opts(&db)).unwrap();
-    sim.run(Some(&db), RunOverrides::default(), go(), &mut |_| {})
-        .unwrap();
+    sim.run_to_end(Some(&db)).unwrap();
     let (a, b) = (pos_bits(&full), pos_bits(&sim));
     let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
     assert_eq!(

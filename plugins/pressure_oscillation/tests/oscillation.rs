@@ -1,6 +1,4 @@
 use grains::{LoadedScenario, SimOptions, Simulation};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 const SCENARIO: &str = r#"(
     grains: (count: 200), cell: (width: 12.0), walls: (speed: 1.0),
@@ -19,13 +17,7 @@ fn imposed_pressure_follows_the_oscillation() {
     };
     let mut sim = Simulation::new(&l, &opts).unwrap();
     assert!(sim.systems.iter().any(|s| s.system == "oscillate"));
-    sim.run(
-        None,
-        Default::default(),
-        Arc::new(AtomicBool::new(false)),
-        &mut |_| {},
-    )
-    .unwrap();
+    sim.run_to_end(None).unwrap();
     let ts = sim.timeseries().unwrap();
     let rows: Vec<_> = ts.rows.iter().filter(|r| r.phase != 0).collect();
     let (lo, hi) = rows.iter().fold((f64::MAX, f64::MIN), |(a, b), r| {
