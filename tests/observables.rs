@@ -139,7 +139,7 @@ fn static_packing_frictionless_contacts_and_stress_by_hand() {
         if z[b].is_finite() {
             assert!((dza[b] - (4.0 - z[b])).abs() < 1e-12);
             n += 1;
-            differ += usize::from(!((dza[b] - dz[b]).abs() < 1e-9));
+            differ += usize::from(dz[b].is_nan() || (dza[b] - dz[b]).abs() >= 1e-9);
         }
     }
     assert!(n >= 3 && differ >= 1, "{n} bins, {differ} with rattlers");

@@ -170,8 +170,8 @@ fn exp_table() -> &'static [f64; 64] {
 fn exp_weight(x: f64, table: &[f64; 64]) -> f64 {
     const INV_L: f64 = 64.0 / std::f64::consts::LN_2;
     // fdlibm's split of ln 2 (the high part has 32 significant bits, so k·L_HI is exact)
-    const L_HI: f64 = 6.931_471_803_691_238_2e-1 / 64.0;
-    const L_LO: f64 = 1.908_214_929_270_587_7e-10 / 64.0;
+    const L_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000) / 64.0;
+    const L_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76) / 64.0;
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: adding it rounds to an integer
     if x < -700.0 {
         return 0.0;

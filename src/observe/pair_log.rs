@@ -43,7 +43,8 @@ impl PairForceLog {
     /// plugins recording in one step add to the same list.
     pub fn begin(&mut self, clock: &Clock) -> bool {
         let seen = clock.step + 1;
-        let rec = clock.phase == Phase::Measure && self.periods.iter().any(|&p| seen % p == 0);
+        let rec =
+            clock.phase == Phase::Measure && self.periods.iter().any(|&p| seen.is_multiple_of(p));
         if rec && self.step != Some(seen) {
             self.pairs.clear();
             self.step = Some(seen);
