@@ -39,8 +39,6 @@ pub struct Network {
     pub pair_sliding: Vec<bool>,
     /// Sum of the contact forces on each slot.
     pub contact_force: Vec<DVec2>,
-    /// Rattlers found at the last analysis.
-    pub rattlers: u32,
     /// Contact adjacency (CSR over slots, scratch of the rattler removal).
     #[serde(skip)]
     adj_start: Vec<u32>,
@@ -146,11 +144,9 @@ impl Network {
                 }
             }
         }
-        self.rattlers = 0;
         for k in 0..n {
             if self.rattler[k] {
                 self.contacts_nr[k] = 0;
-                self.rattlers += 1;
             }
         }
         for (k, (p, &state)) in nl.pairs.iter().zip(&nl.state).enumerate() {
@@ -258,7 +254,6 @@ mod tests {
                 }
                 assert_eq!(net.contacts_nr, count, "trial {trial}, mu {mu}");
                 let r = want.iter().filter(|&&x| x).count();
-                assert_eq!(net.rattlers as usize, r);
                 removed_some |= r > 0 && r < n - n / 37;
             }
         }
