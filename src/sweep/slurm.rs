@@ -86,13 +86,15 @@ pub fn script(name: &str, dir: &Path, labels: &[String], o: &SlurmOptions) -> St
          echo \"grains sweep task $SLURM_ARRAY_TASK_ID: $POINT_DIR on $(hostname)\"\n\
          # an interrupted run goes on from its checkpoint; exit 3 is the\n\
          # watchdog (the run failed: no restart), any other refusal starts over\n\
-         if [ -f \"$POINT_DIR/checkpoint.bin\" ]; then\n\
+         if [ -f \"$POINT_DIR/CHECKPOINT_FILE\" ]; then\n\
          \x20 rc=0\n\
          \x20 \"$GRAINS\" run \"$POINT_DIR/scenario.ron\" --resume \"$POINT_DIR\" --threads 1 || rc=$?\n\
          \x20 if [ \"$rc\" -eq 0 ] || [ \"$rc\" -eq 3 ]; then exit \"$rc\"; fi\n\
          \x20 echo \"grains sweep task $SLURM_ARRAY_TASK_ID: cannot resume (exit $rc), starting over\"\n\
          fi\n\
-         exec \"$GRAINS\" run \"$POINT_DIR/scenario.ron\" --out \"$POINT_DIR\" --threads 1\n",
+         exec \"$GRAINS\" run \"$POINT_DIR/scenario.ron\" --out \"$POINT_DIR\" --threads 1\n"
+            .replace("CHECKPOINT_FILE", crate::checkpoint::CHECKPOINT_FILE)
+            .as_str(),
     );
     s
 }
