@@ -210,7 +210,8 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                     );
                     if sim.threads != ck.header.threads {
                         eprintln!(
-                            "grains: on {} threads (the checkpoint's run used {}): the same                              trajectory; Γ̇ above 4096 grains sums in another order (rounding)",
+                            "grains: on {} threads (the checkpoint's run used {}): the same \
+                             trajectory; Γ̇ above 4096 grains sums in another order (rounding)",
                             sim.threads, ck.header.threads
                         );
                     }
