@@ -25,6 +25,23 @@ pub fn disk_area_below(r: f64, t: f64) -> f64 {
     r * r * (s.asin() + s * (1.0 - s * s).sqrt() + 0.5 * PI)
 }
 
+/// Call `f(b, area)` for every bin b (of `nb` bins of width `bw` from 0)
+/// that the disk of radius `r` centred at height `z` overlaps, with the
+/// disk's area inside the bin; each bin edge inside the disk is evaluated
+/// once.
+#[inline]
+pub fn for_each_bin_area(r: f64, z: f64, bw: f64, nb: usize, mut f: impl FnMut(usize, f64)) {
+    // ⌊x⌋ clamped at 0 is `x.max(0) as usize`
+    let b0 = ((z - r) / bw).max(0.0) as usize;
+    let b1 = (((z + r) / bw).max(0.0) as usize).min(nb - 1);
+    let mut below = disk_area_below(r, b0 as f64 * bw - z);
+    for b in b0..=b1 {
+        let above = disk_area_below(r, (b + 1) as f64 * bw - z);
+        f(b, above - below);
+        below = above;
+    }
+}
+
 /// The profile observable.
 #[derive(Resource, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Profiles {
@@ -129,13 +146,7 @@ impl Profiles {
                 self.momentum[b] += m * u;
                 self.momentum2[b] += m * u * u;
             }
-            let b0 = ((z - r) / bw).floor().max(0.0) as usize;
-            let b1 = (((z + r) / bw).floor().max(0.0) as usize).min(nb - 1);
-            for bb in b0..=b1 {
-                let lo = bb as f64 * bw - z;
-                let a = disk_area_below(r, lo + bw) - disk_area_below(r, lo);
-                self.area[bb] += a;
-            }
+            for_each_bin_area(r, z, bw, nb, |b, a| self.area[b] += a);
         }
         self.samples += 1;
     }

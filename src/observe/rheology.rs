@@ -31,7 +31,7 @@ use super::blocks::{Blocks, Estimate};
 use super::fits;
 use super::network::Network;
 use super::plot::{Curve, plot_curves};
-use super::profiles::disk_area_below;
+use super::profiles::for_each_bin_area;
 use super::stress::{kinetic_stress, split_segment};
 use crate::broad_phase::NeighborList;
 use crate::clock::{Clock, Phase};
@@ -360,15 +360,7 @@ impl Rheology {
                 o[FBX] += fb.x;
                 o[FBZ] += fb.y;
             }
-            let b0 = ((z - r) / bw).max(0.0) as usize;
-            let b1 = (((z + r) / bw).max(0.0) as usize).min(nb - 1);
-            // each bin edge inside the disk is evaluated once
-            let mut below = disk_area_below(r, b0 as f64 * bw - z);
-            for bb in b0..=b1 {
-                let above = disk_area_below(r, (bb + 1) as f64 * bw - z);
-                out[bb * NCH + AREA] += above - below;
-                below = above;
-            }
+            for_each_bin_area(r, z, bw, nb, |b, a| out[b * NCH + AREA] += a);
         }
         out[nb * NCH] += half;
         blocks.end_sample();
