@@ -271,6 +271,40 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 meta.particle_steps_per_second,
                 out.display()
             );
+            if let Some(st) = &meta.steady {
+                if st.steady {
+                    eprintln!(
+                        "grains: steady after a warm-up of strain {:.3} ({} windows compared)",
+                        st.strain, st.windows
+                    );
+                } else {
+                    let drifting: Vec<&str> = st
+                        .last
+                        .iter()
+                        .filter(|c| (c.after - c.before).abs() > c.allowed)
+                        .map(|c| c.name.as_str())
+                        .collect();
+                    eprintln!(
+                        "grains: NOT steady: warm-up reached its cap, strain {:.3}, with {} still \
+                         drifting; measured anyway (meta.json: steady)",
+                        st.strain,
+                        if drifting.is_empty() {
+                            "no window pair".to_string()
+                        } else {
+                            drifting.join(", ")
+                        }
+                    );
+                }
+            }
+            if let Some(m) = meta.walls.and_then(|w| w.measure) {
+                eprintln!(
+                    "grains: walls while measuring: sigma bottom {:.4}, top {:.4}; unloaded {:.2} % and {:.2} % of steps",
+                    m.bottom.sigma_mean,
+                    m.top.sigma_mean,
+                    100.0 * m.bottom.unloaded_fraction,
+                    100.0 * m.top.unloaded_fraction
+                );
+            }
             if meta.status == "interrupted" {
                 eprintln!(
                     "grains: checkpoint written; continue with `grains run --resume {}`",

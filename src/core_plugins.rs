@@ -99,12 +99,15 @@ impl SimPlugin for WallsPlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         b.add_system(StepSet::WallControl, wall_force_system);
+        b.insert_resource(crate::walls::WallStats::default());
+        b.add_system(StepSet::WallControl, crate::walls::wall_stats_system);
         b.persist_components::<WallBody, ()>("walls")?;
+        b.persist::<crate::walls::WallStats>("wall_stats")?;
         Ok(())
     }
 }
 
-/// The pressure servo on the top wall.
+/// The pressure servo on the walls the scenario names (`walls.servo`).
 pub struct ServoPlugin;
 impl SimPlugin for ServoPlugin {
     fn name(&self) -> String {
@@ -112,24 +115,43 @@ impl SimPlugin for ServoPlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         let w = &b.scenario.walls;
-        let mass: f64 = {
+        let (wall_mass, n_wall) = {
             let st = b.world.resource::<crate::store::GrainStore>();
-            st.wall_slots[1].iter().map(|&k| st.mass[k as usize]).sum()
+            let m = |side: usize| {
+                st.wall_slots[side]
+                    .iter()
+                    .map(|&k| st.mass[k as usize])
+                    .sum()
+            };
+            let n = |side: usize| st.wall_slots[side].len() as f64;
+            ([m(0), m(1)], [n(0), n(1)])
         };
         let dt = b.world.resource::<crate::clock::Clock>().dt;
-        let n_wall = b.world.resource::<crate::store::GrainStore>().wall_slots[1].len() as f64;
         let g = &b.scenario.grains;
         let m_mean = g.mean_mass();
         let prm = *b.world.resource::<crate::contact::ContactParams>();
+        let per_grain = prm.damp_prefactor * m_mean.sqrt();
         b.insert_resource(ServoTarget {
             dashpot_c: w.servo_damping * 2.0 * (prm.kn * m_mean).sqrt() / g.diameter,
-            contact_damping: n_wall * prm.damp_prefactor * m_mean.sqrt(),
+            contact_damping: [n_wall[0] * per_grain, n_wall[1] * per_grain],
             pressure: w.pressure,
-            mode: crate::walls::ServoMode::Piston { mass },
+            mode: crate::walls::ServoMode::Piston,
             dt,
+            wall_mass,
             sigma_sum: 0.0,
             sigma_samples: 0,
         });
+        if w.servo == crate::scenario::ServoWalls::Both {
+            let mut q = b.world.query::<(Entity, &WallBody)>();
+            let bottom: Vec<Entity> = q
+                .iter(b.world)
+                .filter(|(_, w)| w.bottom)
+                .map(|(e, _)| e)
+                .collect();
+            for e in bottom {
+                b.world.entity_mut(e).insert(crate::walls::Servo);
+            }
+        }
         b.add_system(StepSet::WallControl, servo_system);
         b.persist::<ServoTarget>("servo")?;
         Ok(())
@@ -291,6 +313,9 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
     if walls {
         v.push(Box::new(WallsPlugin));
         v.push(Box::new(ServoPlugin));
+        if s.run.steady.is_some() {
+            v.push(Box::new(crate::steady::SteadyPlugin));
+        }
         if !s.walls.pressure_steps.is_empty() {
             v.push(Box::new(PressureStepsPlugin(
                 s.walls.pressure_steps.clone(),

@@ -118,6 +118,12 @@ pub struct Meta {
     pub last_checkpoint: Option<CheckpointInfo>,
     /// The scheduled systems.
     pub systems: Vec<SystemInfo>,
+    /// How the warm-up ended: steady (and at which strain) or not, with the
+    /// last window comparison (with the stationarity test).
+    pub steady: Option<crate::steady::SteadyReport>,
+    /// Each wall's mean normal and shear stress and the fraction of steps
+    /// it carried no load, in the warm-up and the measurement.
+    pub walls: Option<crate::walls::WallsReport>,
 }
 
 /// A checkpoint written by a run.
@@ -218,8 +224,11 @@ pub struct RunState {
     pub prep: PrepState,
     /// The compression's report, once it is over.
     pub prepare: Option<PrepareReport>,
-    /// Planned warm-up steps (fixed when shearing starts).
+    /// Planned warm-up steps (fixed when shearing starts; with the
+    /// stationarity test, the cap).
     pub warm_steps: u64,
+    /// How the warm-up ended (with the stationarity test).
+    pub steady: Option<crate::steady::SteadyReport>,
     /// Planned measured steps (fixed when shearing starts).
     pub measure_steps: u64,
     /// Steps done in the current shear stage.
@@ -595,9 +604,10 @@ impl Simulation {
             total: max_steps,
             strain: 0.0,
         });
-        // the piston brings the wall down fast; when it rebounds off the
-        // jammed packing the dashpot servo takes over and settles the gap
-        if ps.piston && ps.done > per_unit && top.vz >= 0.0 {
+        // the pistons bring the walls in fast; when the gap stops closing
+        // (they rebound off the jammed packing) the dashpot servo takes
+        // over and settles it
+        if ps.piston && ps.done > per_unit && top.vz - b.vz >= 0.0 {
             ps.piston = false;
             self.set_dashpot_servo();
         }
@@ -698,6 +708,14 @@ impl Simulation {
             failure: self.halted().cloned(),
             last_checkpoint: self.last_checkpoint,
             systems: self.systems.clone(),
+            steady: self
+                .world
+                .get_resource::<RunState>()
+                .and_then(|r| r.steady.clone()),
+            walls: self
+                .world
+                .get_resource::<crate::walls::WallStats>()
+                .map(|w| w.report()),
         }
     }
 
@@ -813,9 +831,22 @@ impl Simulation {
                         self.world.insert_resource(rs.clone());
                         write_meta(&self.meta("running", rs.prepare.clone(), 0, wall()))?;
                         self.start_shear();
-                        let r = &self.loaded.scenario.run;
-                        let (warm, strain) = (r.warmup_strain, r.strain);
-                        rs.warm_steps = self.steps_for_strain(warm);
+                        let r = self.loaded.scenario.run.clone();
+                        let strain = r.strain;
+                        rs.warm_steps = match &r.steady {
+                            Some(st) => {
+                                let (cap, window) = (
+                                    self.steps_for_strain(st.max_warmup_strain),
+                                    self.steps_for_strain(st.window_strain),
+                                );
+                                let step = self.clock().step;
+                                self.world
+                                    .resource_mut::<crate::steady::SteadyState>()
+                                    .start(step, window);
+                                cap
+                            }
+                            None => self.steps_for_strain(r.warmup_strain),
+                        };
                         rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
                             (Some(n), _) => n,
                             (None, Some(s)) => self.steps_for_strain(s),
@@ -831,7 +862,20 @@ impl Simulation {
                     } else {
                         (Phase::Measure, rs.measure_steps)
                     };
-                    if rs.stage_done >= total {
+                    let verdict = (rs.stage == Stage::Warmup)
+                        .then(|| self.world.get_resource::<crate::steady::SteadyState>())
+                        .flatten()
+                        .map(|st| {
+                            st.verdict.clone().or_else(|| {
+                                (rs.stage_done >= total)
+                                    .then(|| st.not_steady(self.clock().step, self.clock().strain))
+                            })
+                        });
+                    if let Some(Some(v)) = verdict {
+                        rs.steady = Some(v);
+                    }
+                    if rs.stage_done >= total || (rs.stage == Stage::Warmup && rs.steady.is_some())
+                    {
                         if rs.stage == Stage::Warmup {
                             self.start_measure();
                             rs.stage = Stage::Measure;
@@ -841,7 +885,13 @@ impl Simulation {
                         rs.stage_done = 0;
                         continue;
                     }
-                    let n = budget.min(total - rs.stage_done);
+                    let mut n = budget.min(total - rs.stage_done);
+                    if rs.stage == Stage::Warmup
+                        && let Some(st) = self.world.get_resource::<crate::steady::SteadyState>()
+                    {
+                        // stop at the window end, where the test decides
+                        n = n.min(st.steps_to_window_end(self.clock().step));
+                    }
                     self.steps(n);
                     rs.stage_done += n;
                     rs.shear_steps += n;

@@ -1,18 +1,26 @@
-//! The two rough walls: rigid rows of glued grains moving at ±V along x, the
-//! bottom one fixed in z, the top one servo-controlled in z.
+//! The two rough walls: rigid rows of glued grains moving at ±V along x,
+//! each servo-controlled in z to hold the normal stress P_w (the supplement's
+//! cell; `walls.servo: Top` fixes the bottom one, as grains once did).
 //!
-//! The top wall is driven in z by [`servo_system`] in one of two modes:
+//! Each servo wall is driven in z by [`servo_system`], against its own
+//! stress error, in one of two modes:
 //!
 //! * while compressing the loose start it is a Newtonian piston of the mass of
 //!   its grains, loaded by P_w per length (fast approach; the grains'
 //!   dissipation damps its rebound, as in LAMMPS' `fix rigid` + `addforce`);
-//! * while shearing it is a massless dashpot: `v_z = (σ_zz − P_w)/c`. A first
+//! * while shearing it is a massless dashpot: `v_n = (σ_zz − P_w)/c` outward. A first
 //!   order law has no inertia, so the gap relaxes without overshoot, and in
 //!   steady state the gap does not drift, so the time-averaged wall stress is
 //!   exactly P_w. `c = β · 2√(k_n m̄)/d` is scaled with the contact stiffness:
 //!   the servo's discrete stability needs `dt/c · k_n/d < 2`, and the gap's
 //!   relaxation time `c n d / k_n = 2 β n √(m̄/k_n)` is of the order of the
 //!   elastic crossing time of the n layers, far below the shear time 1/γ̇.
+//!
+//! With both walls servoed, the packing cannot float off either wall: a wall
+//! that carries less than P_w moves in until it does. The cell's centre
+//! moves at (σ_top − σ_bottom)/(2c), a random walk of zero mean (the body
+//! forces are symmetric); the zones anchored to the walls or the centre
+//! follow it.
 
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
@@ -41,18 +49,15 @@ pub struct WallBody {
     pub work: f64,
 }
 
-/// Marks the wall whose z is servo-controlled.
+/// Marks a wall whose z is servo-controlled.
 #[derive(Component, Debug, Clone)]
 pub struct Servo;
 
 /// How the servo moves the top wall.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum ServoMode {
-    /// Newtonian piston of this total mass, loaded by P_w · width.
-    Piston {
-        /// Total mass of the wall.
-        mass: f64,
-    },
+    /// Newtonian piston of the mass of its grains, loaded by P_w · width.
+    Piston,
     /// Massless dashpot: v_z = (σ_zz − P_w)/c, c per unit length of wall.
     Dashpot {
         /// Damping coefficient per unit length.
@@ -69,15 +74,18 @@ pub struct ServoTarget {
     pub mode: ServoMode,
     /// Time step (for the piston).
     pub dt: f64,
+    /// Mass of each wall's grains (bottom, top), the piston's inertia.
+    pub wall_mass: [f64; 2],
     /// The shear-phase dashpot per unit length, c = β 2√(k_n m̄)/d, used
     /// when the servo switches to [`ServoMode::Dashpot`].
     pub dashpot_c: f64,
-    /// Dashpot of the wall's contacts against its normal motion, taken as
-    /// one contact per wall grain, N_w · 2ζ√(k_n m̄), for the implicit update.
-    pub contact_damping: f64,
-    /// Σ σ_zz on the servo wall since the last reset (for averages).
+    /// Dashpot of each wall's contacts against its normal motion (bottom,
+    /// top), taken as one contact per wall grain, N_w · 2ζ√(k_n m̄), for the
+    /// implicit update.
+    pub contact_damping: [f64; 2],
+    /// Σ σ_zz over the servo walls since the last reset (for averages).
     pub sigma_sum: f64,
-    /// Samples in `sigma_sum`.
+    /// Wall samples in `sigma_sum` (one per servo wall per step).
     pub sigma_samples: u64,
 }
 
@@ -136,16 +144,138 @@ pub fn servo_system(
         let sigma = wall_normal_stress(&w, store.width);
         target.sigma_sum += sigma;
         target.sigma_samples += 1;
-        let sign = if w.bottom { -1.0 } else { 1.0 };
-        let cd = target.contact_damping;
+        let (sign, side) = if w.bottom { (-1.0, 0) } else { (1.0, 1) };
+        let cd = target.contact_damping[side];
         let l = store.width;
         // outward speed u = sign · v_z; outward force excess (σ − P) L
         let u0 = sign * w.vz;
         let excess = (sigma - target.pressure) * l;
         let u = match target.mode {
             ServoMode::Dashpot { c } => (excess + cd * u0) / (c * l + cd),
-            ServoMode::Piston { mass } => u0 + target.dt * excess / (mass + cd * target.dt),
+            ServoMode::Piston => {
+                u0 + target.dt * excess / (target.wall_mass[side] + cd * target.dt)
+            }
         };
         w.vz = sign * u;
+    }
+}
+
+/// One wall's load over one phase: sums over every step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallLoad {
+    /// Steps sampled.
+    pub samples: u64,
+    /// Σ σ_zz.
+    pub sigma_sum: f64,
+    /// Σ τ.
+    pub tau_sum: f64,
+    /// Steps on which the wall carried no compressive load (σ_zz ≤ 0).
+    pub unloaded: u64,
+}
+
+/// A wall's load over a phase, as `meta.json` reports it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallLoadReport {
+    /// Mean normal stress ⟨σ_zz⟩.
+    pub sigma_mean: f64,
+    /// Mean shear stress ⟨τ⟩ against the wall's motion.
+    pub tau_mean: f64,
+    /// Fraction of steps with no compressive load.
+    pub unloaded_fraction: f64,
+    /// Steps sampled.
+    pub samples: u64,
+}
+
+impl WallLoad {
+    fn add(&mut self, sigma: f64, tau: f64) {
+        self.samples += 1;
+        self.sigma_sum += sigma;
+        self.tau_sum += tau;
+        self.unloaded += u64::from(sigma <= 0.0);
+    }
+
+    /// Means and the unloaded fraction (NaN before any sample).
+    pub fn report(&self) -> WallLoadReport {
+        let n = self.samples as f64;
+        WallLoadReport {
+            sigma_mean: self.sigma_sum / n,
+            tau_mean: self.tau_sum / n,
+            unloaded_fraction: self.unloaded as f64 / n,
+            samples: self.samples,
+        }
+    }
+}
+
+/// Both walls' loads in the warm-up and in the measurement, sampled every
+/// shearing step (a resource, checkpointed).
+#[derive(
+    bevy_ecs::prelude::Resource,
+    Debug,
+    Clone,
+    Default,
+    PartialEq,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+pub struct WallStats {
+    /// Warm-up (bottom, top).
+    pub warmup: [WallLoad; 2],
+    /// Measurement (bottom, top).
+    pub measure: [WallLoad; 2],
+}
+
+/// One phase of [`WallsReport`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseWalls {
+    /// The bottom wall.
+    pub bottom: WallLoadReport,
+    /// The top wall.
+    pub top: WallLoadReport,
+}
+
+/// What `meta.json` says of the walls' loads.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallsReport {
+    /// During the warm-up (absent before it).
+    pub warmup: Option<PhaseWalls>,
+    /// During the measurement (absent before it).
+    pub measure: Option<PhaseWalls>,
+}
+
+impl WallStats {
+    /// The report of both phases so far.
+    pub fn report(&self) -> WallsReport {
+        let phase = |p: &[WallLoad; 2]| {
+            (p[0].samples > 0).then(|| PhaseWalls {
+                bottom: p[0].report(),
+                top: p[1].report(),
+            })
+        };
+        WallsReport {
+            warmup: phase(&self.warmup),
+            measure: phase(&self.measure),
+        }
+    }
+}
+
+/// Add this step's wall stresses to [`WallStats`] while shearing (set
+/// `WallControl`, after the force sums).
+pub fn wall_stats_system(
+    store: Res<GrainStore>,
+    clock: Res<crate::clock::Clock>,
+    mut stats: ResMut<WallStats>,
+    walls: Query<&WallBody>,
+) {
+    let phase = match clock.phase {
+        crate::clock::Phase::Prepare => return,
+        crate::clock::Phase::Warmup => &mut stats.warmup,
+        crate::clock::Phase::Measure => &mut stats.measure,
+    };
+    for w in &walls {
+        let side = if w.bottom { 0 } else { 1 };
+        phase[side].add(
+            wall_normal_stress(w, store.width),
+            wall_shear_stress(w, store.width),
+        );
     }
 }

@@ -166,9 +166,12 @@ impl Default for ContactSpec {
 pub struct WallsSpec {
     /// Wall speed V: the top wall moves at +V, the bottom at −V along x.
     pub speed: f64,
-    /// Imposed normal stress P_w on the top wall (the stress unit).
+    /// Imposed normal stress P_w on the servo-controlled walls (the stress unit).
     pub pressure: f64,
-    /// Damping of the shear-phase servo, β: the top wall moves at
+    /// Which walls the pressure servo moves in z: both (the paper's cell,
+    /// the default) or only the top one, the bottom one fixed.
+    pub servo: ServoWalls,
+    /// Damping of the shear-phase servo, β: each servo wall moves at
     /// v_z = (σ_zz − P_w)/c with c = β · 2√(k_n m̄)/d, the critical damping of
     /// one wall–grain contact per grain diameter of wall. Scales with k_n, so
     /// that the gap relaxes in about β · 2 n √(m̄/k_n) for n layers.
@@ -182,10 +185,23 @@ impl Default for WallsSpec {
         Self {
             speed: 0.5,
             pressure: 1.0,
+            servo: ServoWalls::Both,
             servo_damping: 0.01,
             pressure_steps: Vec::new(),
         }
     }
+}
+
+/// Which walls hold the imposed pressure.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub enum ServoWalls {
+    /// Both walls move against their own stress error (the supplement:
+    /// "their position is controlled to ensure a constant normal stress P_w
+    /// at the walls"); the cell's centre then only diffuses.
+    Both,
+    /// Only the top wall moves; the bottom one is fixed in z. With buffer
+    /// layers the packing can float off the fixed wall for long stretches.
+    Top,
 }
 
 /// A step change of the imposed pressure.
@@ -229,8 +245,12 @@ pub struct RunSpec {
     /// The gap counts as steady when it changes by less than this (relative)
     /// over one time unit and the mean wall stress is within 5 % of P_w.
     pub prepare_tolerance: f64,
-    /// Shear strain before measuring (profiles are not accumulated during it).
+    /// Shear strain before measuring (profiles are not accumulated during
+    /// it): exactly this with `steady: None`, at least this otherwise.
     pub warmup_strain: f64,
+    /// End the warm-up when the flow is steady (see [`crate::steady`]);
+    /// `None` warms up for exactly `warmup_strain`.
+    pub steady: Option<SteadySpec>,
     /// Shear strain measured after the warm-up.
     pub strain: f64,
     /// Write a checkpoint into the run folder every this many steps (at
@@ -246,8 +266,37 @@ impl Default for RunSpec {
             max_prepare_time: 100.0,
             prepare_tolerance: 1.0e-3,
             warmup_strain: 0.3,
+            steady: Some(SteadySpec::default()),
             strain: 1.0,
             checkpoint_every: 1_000_000,
+        }
+    }
+}
+
+/// The stationarity test that ends the warm-up (see [`crate::steady`]).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SteadySpec {
+    /// Wall strain of each window compared.
+    pub window_strain: f64,
+    /// Wall strain of warm-up after which the run measures anyway, and
+    /// says it is not steady.
+    pub max_warmup_strain: f64,
+    /// k: two windows agree when their means differ by at most k standard
+    /// errors (plus the tolerance).
+    pub sigmas: f64,
+    /// A change below this fraction of a quantity's scale (d, P_w, V, 2V/gap,
+    /// the kinetic energy) counts as steady whatever the errors.
+    pub tolerance: f64,
+}
+
+impl Default for SteadySpec {
+    fn default() -> Self {
+        Self {
+            window_strain: 0.5,
+            max_warmup_strain: 20.0,
+            sigmas: 3.0,
+            tolerance: 0.01,
         }
     }
 }

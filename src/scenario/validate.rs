@@ -175,6 +175,22 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     c.positive("run.prepare_tolerance", r.prepare_tolerance)?;
     c.non_negative("run.warmup_strain", r.warmup_strain)?;
     c.non_negative("run.strain", r.strain)?;
+    if let Some(st) = &r.steady {
+        c.positive("run.steady.window_strain", st.window_strain)?;
+        c.positive("run.steady.sigmas", st.sigmas)?;
+        c.non_negative("run.steady.tolerance", st.tolerance)?;
+        let least = r.warmup_strain + 2.0 * st.window_strain;
+        if !(st.max_warmup_strain.is_finite() && st.max_warmup_strain >= least) {
+            return Err(c.err(
+                "run.steady.max_warmup_strain",
+                format!(
+                    "must be at least run.warmup_strain + 2 · window_strain = {least} \
+                     (two windows to compare), got {}",
+                    st.max_warmup_strain
+                ),
+            ));
+        }
+    }
     if r.checkpoint_every == 0 {
         return Err(c.err(
             "run.checkpoint_every",
