@@ -274,14 +274,14 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             if let Some(st) = &meta.steady {
                 if st.steady {
                     eprintln!(
-                        "grains: steady after a warm-up of strain {:.3} ({} windows compared)",
+                        "grains: steady after a warm-up of strain {:.3} ({} decisions, MSER)",
                         st.strain, st.windows
                     );
                 } else {
                     let drifting: Vec<&str> = st
                         .last
                         .iter()
-                        .filter(|c| (c.after - c.before).abs() > c.allowed)
+                        .filter(|c| !c.stationary)
                         .map(|c| c.name.as_str())
                         .collect();
                     eprintln!(
@@ -289,7 +289,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                          drifting; measured anyway (meta.json: steady)",
                         st.strain,
                         if drifting.is_empty() {
-                            "no window pair".to_string()
+                            "no quantity".to_string()
                         } else {
                             drifting.join(", ")
                         }

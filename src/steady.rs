@@ -1,26 +1,31 @@
-//! When the warm-up is over: a stationarity test over successive windows of
+//! When the warm-up is over: the MSER truncation rule over batch means of
 //! the shear flow.
 //!
 //! While the cell warms up, [`steady_system`] samples a few cheap global
 //! quantities every few steps: the gap, the normal and shear stress on each
 //! wall, the translational kinetic energy, the shear rate of the central
 //! half of the gap (least-squares slope of u_x(z) over its grains) and the
-//! mean u_x of the four quarters of the gap. The samples fall into windows
-//! of `run.steady.window_strain` of wall strain, each cut into
-//! [`SUB_BLOCKS`] sub-blocks whose means give the window's standard error.
-//! At the end of each window (once the minimum warm-up `run.warmup_strain`
-//! is past) the last two windows are compared quantity by quantity; the
-//! flow is steady when every quantity agrees,
+//! mean u_x of the four quarters of the gap. The samples are averaged over
+//! batches of `run.steady.window_strain / 8` of wall strain. At the end of
+//! each window (once the minimum warm-up `run.warmup_strain` is past), each
+//! quantity's batch series y₁…y_n is put to the marginal standard error rule
+//! (MSER, White 1997; the rule Hoad, Robinson & Davies 2010 found the most
+//! reliable for warm-up deletion): the truncation d* minimises
 //!
-//! `|m₂ − m₁| ≤ k √(e₁² + e₂²) + tolerance · scale`,
+//! `MSER(d) = Σ_{i>d} (y_i − ȳ_d)² / (n − d)²`, 0 ≤ d ≤ n/2,
 //!
-//! with k = `run.steady.sigmas` and the scale of each quantity its natural
-//! unit (d for the gap, P_w for stresses, V for velocities, 2V/gap for the
-//! shear rate, the mean for the kinetic energy). A stationary velocity
-//! profile in every quarter means a stationary momentum in each layer, so
-//! τ(z) uniform in the bulk (the momentum balance ∂_t(ρu) = ∂_z τ of a cell
-//! without x body forces); equal wall shear stresses check the same across
-//! the whole gap.
+//! the squared standard error of the mean of what is left, which grows when
+//! a transient is kept and when good data is thrown away. The flow is steady
+//! when every quantity's d* lies in the first third of the series (d* < n/3:
+//! at least twice as much stationary data behind it as was cut; on a steady
+//! drift d* goes to the far end of its range, near n/2); the verdict names
+//! the strain from which each quantity is stationary. Slow stationary fluctuations
+//! (intermittent creep below yield) are not mistaken for drift, as a
+//! comparison of neighbouring windows with their own errors would.
+//! A stationary velocity profile in every quarter means a stationary
+//! momentum in each layer, so τ(z) uniform in the bulk (the momentum
+//! balance ∂_t(ρu) = ∂_z τ of a cell without x body forces); equal wall
+//! shear stresses check the same across the whole gap.
 //!
 //! The run loop stops each warm-up chunk at a window end, so the decision
 //! (and the switch to measuring) falls on the same step however the run is
@@ -33,12 +38,12 @@ use crate::walls::{WallBody, wall_normal_stress, wall_shear_stress};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Sub-blocks per window (their means give the window's error).
+/// Batches per window (the decision period).
 pub const SUB_BLOCKS: usize = 8;
-/// Samples per sub-block (sets the sampling period from the window length).
+/// Samples per batch (sets the sampling period from the window length).
 pub const SAMPLES_PER_SUB_BLOCK: u64 = 16;
 
-/// The quantities compared, in the order of [`SteadyState::sums`].
+/// The quantities tested, in the order of [`SteadyState::sums`].
 pub const QUANTITIES: [&str; 11] = [
     "gap",
     "sigma_bottom",
@@ -54,26 +59,19 @@ pub const QUANTITIES: [&str; 11] = [
 ];
 const NQ: usize = QUANTITIES.len();
 
-/// The means and errors of one window.
+/// One quantity's MSER truncation at a decision.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct Window {
-    /// Mean of each quantity over the window.
-    pub mean: Vec<f64>,
-    /// Standard error of each mean (sub-block scatter / √n).
-    pub error: Vec<f64>,
-}
-
-/// One quantity's comparison of the last two windows.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct Comparison {
+pub struct Truncation {
     /// The quantity (see [`QUANTITIES`]).
     pub name: String,
-    /// Its mean over the earlier window.
-    pub before: f64,
-    /// Its mean over the later window.
-    pub after: f64,
-    /// The largest change that counts as steady.
-    pub allowed: f64,
+    /// Wall strain from which the series is stationary (the end of batch d*).
+    pub from_strain: f64,
+    /// Mean of the batches after d*.
+    pub mean: f64,
+    /// Its standard error, √MSER(d*).
+    pub error: f64,
+    /// Whether d* lies in the first third of the series.
+    pub stationary: bool,
 }
 
 /// What `meta.json` says of the warm-up's end.
@@ -85,10 +83,34 @@ pub struct SteadyReport {
     pub strain: f64,
     /// Step of the decision.
     pub step: u64,
-    /// Windows compared.
+    /// Decisions taken (windows).
     pub windows: usize,
-    /// The last comparison (why it was steady, or what still drifted).
-    pub last: Vec<Comparison>,
+    /// The last decision, quantity by quantity.
+    pub last: Vec<Truncation>,
+}
+
+/// The MSER truncation d* ∈ [0, n/2] of a series and MSER(d*).
+pub fn mser(y: &[f64]) -> (usize, f64) {
+    let n = y.len();
+    let mut best = (0, f64::INFINITY);
+    // suffix sums from the end: Σy and Σy² of y[d..]
+    let (mut s1, mut s2) = (0.0, 0.0);
+    let mut stats = vec![(0.0, 0.0); n + 1];
+    for d in (0..n).rev() {
+        s1 += y[d];
+        s2 += y[d] * y[d];
+        stats[d] = (s1, s2);
+    }
+    for (d, &(s1, s2)) in stats.iter().enumerate().take(n / 2 + 1) {
+        let m = (n - d) as f64;
+        // Σ (y − ȳ)² = Σy² − (Σy)²/m, clamped at 0 against rounding
+        let ss = (s2 - s1 * s1 / m).max(0.0);
+        let v = ss / (m * m);
+        if v < best.1 {
+            best = (d, v);
+        }
+    }
+    best
 }
 
 /// The stationarity detector's state (a resource, checkpointed).
@@ -100,50 +122,36 @@ pub struct SteadyState {
     pub every: u64,
     /// Step at which shearing started.
     pub start_step: u64,
-    /// Wall strain before the first window may be compared.
+    /// Wall strain before which no decision is taken.
     pub min_strain: f64,
-    /// k of the test.
-    pub sigmas: f64,
-    /// Relative tolerance on each quantity's scale.
-    pub tolerance: f64,
-    /// P_w and V, the scales of stresses and velocities.
-    pub scales: (f64, f64),
-    /// Sums of the quantities in the sub-block in progress.
+    /// Sums of the quantities in the batch in progress.
     pub sums: Vec<f64>,
-    /// Samples in the sub-block in progress.
+    /// Samples in the batch in progress.
     pub n: u64,
-    /// Means of the complete sub-blocks of the window in progress.
-    pub sub_means: Vec<Vec<f64>>,
-    /// The last complete windows (at most two).
-    pub windows: Vec<Window>,
-    /// Windows completed in all.
+    /// The complete batches' means, quantity by quantity.
+    pub batches: Vec<Vec<f64>>,
+    /// Wall strain at the end of each batch.
+    pub batch_strain: Vec<f64>,
+    /// Decisions taken.
     pub windows_done: usize,
-    /// The last comparison.
-    pub last: Vec<Comparison>,
+    /// The last decision.
+    pub last: Vec<Truncation>,
     /// Set when the flow is found steady: the report.
     pub verdict: Option<SteadyReport>,
 }
 
 impl SteadyState {
-    /// A detector with the scenario's settings, not yet started.
-    pub fn new(
-        spec: &crate::scenario::SteadySpec,
-        min_strain: f64,
-        pressure: f64,
-        speed: f64,
-    ) -> Self {
+    /// A detector with the scenario's minimum warm-up, not yet started.
+    pub fn new(min_strain: f64) -> Self {
         Self {
             window_steps: 0,
             every: 1,
             start_step: 0,
             min_strain,
-            sigmas: spec.sigmas,
-            tolerance: spec.tolerance,
-            scales: (pressure, speed.abs()),
             sums: vec![0.0; NQ],
             n: 0,
-            sub_means: Vec::new(),
-            windows: Vec::new(),
+            batches: vec![Vec::new(); NQ],
+            batch_strain: Vec::new(),
             windows_done: 0,
             last: Vec::new(),
             verdict: None,
@@ -167,7 +175,7 @@ impl SteadyState {
         self.window_steps - done
     }
 
-    /// The report at the strain cap, when no window pair agreed.
+    /// The report at the strain cap, when no decision found it steady.
     pub fn not_steady(&self, step: u64, strain: f64) -> SteadyReport {
         SteadyReport {
             steady: false,
@@ -178,7 +186,7 @@ impl SteadyState {
         }
     }
 
-    fn sample(&mut self, q: &[f64; NQ]) {
+    fn sample(&mut self, q: &[f64; NQ], strain: f64) {
         for (s, v) in self.sums.iter_mut().zip(q) {
             *s += v;
         }
@@ -186,62 +194,38 @@ impl SteadyState {
         if self.n < SAMPLES_PER_SUB_BLOCK {
             return;
         }
-        let m: Vec<f64> = self.sums.iter().map(|s| s / self.n as f64).collect();
-        self.sub_means.push(m);
-        self.sums.iter_mut().for_each(|s| *s = 0.0);
+        for (b, s) in self.batches.iter_mut().zip(&mut self.sums) {
+            b.push(*s / self.n as f64);
+            *s = 0.0;
+        }
+        self.batch_strain.push(strain);
         self.n = 0;
-        if self.sub_means.len() < SUB_BLOCKS {
-            return;
-        }
-        let subs = std::mem::take(&mut self.sub_means);
-        self.windows.push(window_of(&subs));
-        if self.windows.len() > 2 {
-            self.windows.remove(0);
-        }
-        self.windows_done += 1;
     }
 
-    /// Compare the last two windows; true when every quantity agrees.
-    fn compare(&mut self) -> bool {
-        let [w1, w2] = &self.windows[..] else {
-            return false;
-        };
-        let (p, v) = self.scales;
-        let gap = w2.mean[0];
-        let gd_scale = if gap > 0.0 { 2.0 * v / gap } else { 0.0 };
-        let scale = |k: usize| match k {
-            0 => 1.0,
-            1..=4 => p,
-            5 => w2.mean[5].abs().max(w1.mean[5].abs()),
-            6 => gd_scale,
-            _ => v,
-        };
+    /// Put every quantity to the MSER rule; true when all are stationary.
+    fn decide(&mut self) -> bool {
+        self.windows_done += 1;
+        let n = self.batch_strain.len();
         self.last = (0..NQ)
-            .map(|k| Comparison {
-                name: QUANTITIES[k].into(),
-                before: w1.mean[k],
-                after: w2.mean[k],
-                allowed: self.sigmas * w1.error[k].hypot(w2.error[k]) + self.tolerance * scale(k),
+            .map(|k| {
+                let y = &self.batches[k];
+                let (d, v) = mser(y);
+                let kept = &y[d..];
+                Truncation {
+                    name: QUANTITIES[k].into(),
+                    from_strain: if d == 0 {
+                        0.0
+                    } else {
+                        self.batch_strain[d - 1]
+                    },
+                    mean: kept.iter().sum::<f64>() / kept.len() as f64,
+                    error: v.sqrt(),
+                    stationary: 3 * d < n,
+                }
             })
             .collect();
-        self.last
-            .iter()
-            .all(|c| (c.after - c.before).abs() <= c.allowed)
+        n >= 2 * SUB_BLOCKS && self.last.iter().all(|t| t.stationary)
     }
-}
-
-fn window_of(subs: &[Vec<f64>]) -> Window {
-    let n = subs.len() as f64;
-    let mean: Vec<f64> = (0..NQ)
-        .map(|k| subs.iter().map(|s| s[k]).sum::<f64>() / n)
-        .collect();
-    let error = (0..NQ)
-        .map(|k| {
-            let v = subs.iter().map(|s| (s[k] - mean[k]).powi(2)).sum::<f64>() / (n - 1.0);
-            (v / n).sqrt()
-        })
-        .collect();
-    Window { mean, error }
 }
 
 /// The sampled quantities of the cell now (see [`QUANTITIES`]).
@@ -315,8 +299,8 @@ pub fn steady_system(
         return;
     }
     let q = quantities(&store, &walls);
-    st.sample(&q);
-    if since.is_multiple_of(st.window_steps) && clock.strain >= st.min_strain && st.compare() {
+    st.sample(&q, clock.strain);
+    if since.is_multiple_of(st.window_steps) && clock.strain >= st.min_strain && st.decide() {
         st.verdict = Some(SteadyReport {
             steady: true,
             strain: clock.strain,
@@ -335,15 +319,10 @@ impl crate::plugin::SimPlugin for SteadyPlugin {
     }
     fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
         let s = b.scenario;
-        let Some(spec) = &s.run.steady else {
+        if s.run.steady.is_none() {
             return Ok(());
-        };
-        b.insert_resource(SteadyState::new(
-            spec,
-            s.run.warmup_strain,
-            s.walls.pressure,
-            s.walls.speed,
-        ));
+        }
+        b.insert_resource(SteadyState::new(s.run.warmup_strain));
         b.add_system(crate::schedule::StepSet::Observe, steady_system);
         b.persist::<SteadyState>("steady")?;
         Ok(())
@@ -354,60 +333,66 @@ impl crate::plugin::SimPlugin for SteadyPlugin {
 mod tests {
     use super::*;
 
-    fn detector() -> SteadyState {
-        let spec = crate::scenario::SteadySpec::default();
-        let mut s = SteadyState::new(&spec, 0.0, 1.0, 1.0);
-        s.start(0, 1);
-        s
+    /// A deterministic pseudo-random number in [0, 1).
+    fn noise(i: usize) -> f64 {
+        ((i as f64 * 12.9898).sin() * 43758.5453).fract().abs()
     }
 
-    /// Feed `windows` windows of a signal f(sample index) in every quantity.
-    fn feed(s: &mut SteadyState, windows: usize, f: impl Fn(usize) -> f64) -> Vec<bool> {
-        let per = SUB_BLOCKS * SAMPLES_PER_SUB_BLOCK as usize;
+    #[test]
+    fn mser_keeps_all_of_a_stationary_series() {
+        let y: Vec<f64> = (0..64).map(noise).collect();
+        let (d, v) = mser(&y);
+        assert!(d < 16, "d* = {d}");
+        // √MSER is the standard error of the mean, ≈ (1/√12)/√64 for uniform noise
+        assert!((v.sqrt() - 0.2887 / 8.0).abs() < 0.01, "{}", v.sqrt());
+    }
+
+    #[test]
+    fn mser_cuts_a_transient() {
+        // an exponential relaxation of amplitude 10 over ≈ 10 batches, then noise
+        let y: Vec<f64> = (0..64)
+            .map(|i| 10.0 * (-(i as f64) / 3.0).exp() + noise(i))
+            .collect();
+        let (d, _) = mser(&y);
+        assert!((5..=20).contains(&d), "d* = {d}");
+    }
+
+    #[test]
+    fn a_ramp_is_never_stationary() {
+        let y: Vec<f64> = (0..64).map(|i| i as f64 * 0.1 + noise(i)).collect();
+        let (d, _) = mser(&y);
+        assert!(3 * d >= 64, "d* = {d} goes to the far end on a drift");
+    }
+
+    fn feed(s: &mut SteadyState, batches: usize, f: impl Fn(usize) -> f64) -> Vec<bool> {
         let mut verdicts = Vec::new();
-        for i in 0..windows * per {
-            let mut q = [f(i); NQ];
-            q[0] += 10.0; // a gap
-            s.sample(&q);
-            if (i + 1) % per == 0 {
-                verdicts.push(s.compare());
+        for i in 0..batches * SAMPLES_PER_SUB_BLOCK as usize {
+            let b = i / SAMPLES_PER_SUB_BLOCK as usize;
+            s.sample(&[f(b) + 0.1 * noise(i); NQ], b as f64);
+            if (i + 1) % (SUB_BLOCKS * SAMPLES_PER_SUB_BLOCK as usize) == 0 {
+                verdicts.push(s.decide());
             }
         }
         verdicts
     }
 
     #[test]
-    fn a_stationary_noisy_signal_is_steady() {
-        // a deterministic pseudo-random signal of unit amplitude, far above
-        // the tolerance floor (0.01 of unit scales): steadiness must come
-        // from the errors, not the floor
-        let mut s = detector();
-        s.tolerance = 0.0;
-        let v = feed(&mut s, 6, |i| {
-            ((i as f64 * 12.9898).sin() * 43758.5453).fract()
-        });
-        assert!(!v[0], "one window cannot be compared");
-        let passed = v[1..].iter().filter(|&&b| b).count();
-        assert!(passed >= 3, "white noise should pass the 3σ test: {v:?}");
-    }
-
-    #[test]
-    fn a_drift_larger_than_the_noise_is_not_steady() {
-        // a ramp of 1 per window under noise of amplitude 0.5: the window
-        // means differ by 1, their errors are ≈ 0.05
-        let mut s = detector();
-        let per = (SUB_BLOCKS * SAMPLES_PER_SUB_BLOCK as usize) as f64;
-        let v = feed(&mut s, 5, |i| {
-            i as f64 / per + 0.5 * ((i as f64 * 12.9898).sin() * 43758.5453).fract()
-        });
+    fn slow_stationary_fluctuations_are_steady_and_a_drift_is_not() {
+        // a slow oscillation of period 6 batches is stationary
+        let mut s = SteadyState::new(0.0);
+        let v = feed(&mut s, 48, |b| (b as f64).sin());
+        assert!(!v[0], "one window is too short to decide");
+        assert!(v[2..].iter().all(|&b| b), "{v:?}");
+        // a steady drift never is; the verdict says which quantity drifts
+        let mut s = SteadyState::new(0.0);
+        let v = feed(&mut s, 48, |b| b as f64 * 0.05);
         assert!(v.iter().all(|&b| !b), "{v:?}");
-        let gap = s.last.iter().find(|c| c.name == "gap").unwrap();
-        assert!((gap.after - gap.before - 1.0).abs() < 0.1, "{gap:?}");
+        assert!(s.last.iter().all(|t| !t.stationary));
     }
 
     #[test]
     fn windows_end_on_fixed_steps() {
-        let mut s = detector();
+        let mut s = SteadyState::new(0.0);
         s.start(1000, 1000);
         // 128 samples a window: every 7 steps, 896 steps a window
         assert_eq!(s.every, 7);

@@ -11,15 +11,16 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A small frictional cell with a pressure step, buffer forces and every
-/// observable, so that every registered piece of state matters.
+/// A small frictional cell with a pressure step, buffer forces, every
+/// observable and the stationarity test ending the warm-up, so that every
+/// registered piece of state matters.
 const SCENARIO: &str = r#"(
     name: "ckpt_small",
     seed: 5,
     grains: (count: 120),
     cell: (width: 10.0), contact: (stiffness: 2e3),
     walls: (speed: 1.0, pressure_steps: [(at_strain: 0.2, pressure: 1.2)]),
-    run: (warmup_strain: 0.3, strain: 0.6, checkpoint_every: 7000),
+    run: (warmup_strain: 0.3, steady: (window_strain: 0.15, max_warmup_strain: 2.0), strain: 0.6, checkpoint_every: 7000),
     forcing: [BufferLayers(amplitude: 0.3, thickness: 3.0, sigma: 1.0)],
     observables: [
         TimeSeries(every: 50),
@@ -161,12 +162,16 @@ fn resumed_in_every_phase_is_bit_identical() {
     );
     let rs = full.world.resource::<RunState>().clone();
     let prep = m.prepare.as_ref().unwrap().steps;
-    assert!(prep > 0 && rs.warm_steps > 0 && rs.measure_steps > 0);
+    // the warm-up ends where the stationarity test decides, before its cap
+    let warm_end = m.steady.as_ref().expect("a steady verdict").step;
+    assert!(m.steady.as_ref().unwrap().steady, "{:?}", m.steady);
+    assert!(prep > 0 && warm_end > prep && warm_end < prep + rs.warm_steps);
+    assert!(rs.measure_steps > 0);
     // stop mid-way through each phase, each stop off the checkpoint period
     let stops = [
         (prep / 2 + 1, "prepare"),
-        (prep + rs.warm_steps / 2 + 3, "warmup"),
-        (prep + rs.warm_steps + rs.measure_steps / 2 + 7, "measure"),
+        ((prep + warm_end) / 2 + 3, "warmup"),
+        (warm_end + rs.measure_steps / 2 + 7, "measure"),
     ];
     let db = fresh_dir("pieces");
     let mut sim = Simulation::new(&l, &opts(&db)).unwrap();
@@ -206,7 +211,7 @@ const WIDE: &str = r#"(
     grains: (count: 1200),
     cell: (width: 30.0), contact: (stiffness: 2e3),
     walls: (speed: 1.0),
-    run: (warmup_strain: 0.04, strain: 0.08),
+    run: (warmup_strain: 0.04, steady: None, strain: 0.08),
     forcing: [BufferLayers(amplitude: 0.3, thickness: 3.0, sigma: 1.0)],
     observables: [
         TimeSeries(every: 50),

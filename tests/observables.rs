@@ -536,7 +536,7 @@ fn shear_cell_force_balance_and_outputs() {
         grains: (count: 250),
         cell: (width: 12.0),
         walls: (speed: 1.0),
-        run: (warmup_strain: 4.0, strain: 3.0),
+        run: (warmup_strain: 4.0, steady: None, strain: 3.0),
         forcing: [BufferLayers(amplitude: 0.3, thickness: 5.0, sigma: 1.0)],
         observables: [
             Rheology(every: 10, bin_width: 1.0, mu_c: Some(0.3)),
@@ -647,7 +647,7 @@ fn gammadot_bulk_average_matches_velocity_profile() {
         grains: (count: 200),
         cell: (width: 12.0),
         walls: (speed: 3.0),
-        run: (warmup_strain: 3.0, strain: 12.0),
+        run: (warmup_strain: 3.0, steady: None, strain: 12.0),
         observables: [
             Rheology(every: 20, bin_width: 1.0),
             ShearRateField(every: 20, bulk_margin: 3.0),
@@ -938,7 +938,7 @@ fn gammadot_serial_pairs_match_parallel_scans() {
 fn observables_do_not_change_the_trajectory() {
     let base = r#"(
         grains: (count: 160), cell: (width: 10.0), contact: (stiffness: 2e3),
-        walls: (speed: 1.0), run: (warmup_strain: 0.1, strain: 0.3),
+        walls: (speed: 1.0), run: (warmup_strain: 0.1, steady: None, strain: 0.3),
         forcing: [FORCING],
         observables: [OBS],
     )"#;

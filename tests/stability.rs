@@ -12,7 +12,7 @@ const CELL: &str = r#"(
     grains: (count: 300),
     cell: (width: 15.0),
     walls: (speed: 1.0),
-    run: (warmup_strain: 0.3, strain: 0.5),
+    run: (warmup_strain: 0.3, steady: None, strain: 0.5),
     forcing: [BufferLayers(amplitude: 0.2)],
     observables: [EnergyBudget(every: 200)],
 )"#;

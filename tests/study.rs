@@ -12,7 +12,7 @@ const TINY: &str = r#"(
     grains: (count: 100),
     cell: (width: 10.0),
     walls: (speed: 1.0),
-    run: (warmup_strain: 0.3, strain: 0.6),
+    run: (warmup_strain: 0.3, steady: None, strain: 0.6),
 )"#;
 
 #[test]

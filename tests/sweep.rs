@@ -500,7 +500,7 @@ const TINY: &str = r#"(
     grains: (count: 60),
     cell: (width: 8.0),
     walls: (speed: 1.0),
-    run: (warmup_strain: 0.1, strain: 0.15, max_prepare_time: 20.0),
+    run: (warmup_strain: 0.1, steady: None, strain: 0.15, max_prepare_time: 20.0),
     observables: [
         TimeSeries(every: 50),
         EnergyBudget(every: 200),

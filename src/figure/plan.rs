@@ -33,6 +33,8 @@ pub struct Overrides {
     pub warmup_strain: Option<f64>,
     /// `run.strain`.
     pub strain: Option<f64>,
+    /// `run.steady.max_warmup_strain` (the cap of the stationarity test).
+    pub max_warmup_strain: Option<f64>,
     /// `walls.speed`.
     pub speed: Option<f64>,
     /// The amplitude f̂_z of the `BufferLayers` forcing.
@@ -64,6 +66,7 @@ impl Overrides {
             width,
             warmup_strain,
             strain,
+            max_warmup_strain,
             speed,
             buffer_amplitude,
             mr_amplitude,
@@ -249,6 +252,9 @@ pub fn apply(
     if let Some(v) = set.strain {
         s.run.strain = v;
     }
+    if let (Some(v), Some(st)) = (set.max_warmup_strain, s.run.steady.as_mut()) {
+        st.max_warmup_strain = v;
+    }
     if let Some(v) = set.speed {
         s.walls.speed = v;
     }
@@ -344,6 +350,7 @@ pub fn apply(
             "cell.width" => "width",
             "run.warmup_strain" => "warmup_strain",
             "run.strain" => "strain",
+            "run.steady.max_warmup_strain" => "max_warmup_strain",
             "walls.speed" => "speed",
             "contact.stiffness" => "stiffness",
             "contact.friction" => "friction",

@@ -277,17 +277,12 @@ impl Default for RunSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct SteadySpec {
-    /// Wall strain of each window compared.
+    /// Wall strain between two decisions; the series is averaged over
+    /// batches of an eighth of it.
     pub window_strain: f64,
     /// Wall strain of warm-up after which the run measures anyway, and
     /// says it is not steady.
     pub max_warmup_strain: f64,
-    /// k: two windows agree when their means differ by at most k standard
-    /// errors (plus the tolerance).
-    pub sigmas: f64,
-    /// A change below this fraction of a quantity's scale (d, P_w, V, 2V/gap,
-    /// the kinetic energy) counts as steady whatever the errors.
-    pub tolerance: f64,
 }
 
 impl Default for SteadySpec {
@@ -295,8 +290,6 @@ impl Default for SteadySpec {
         Self {
             window_strain: 0.5,
             max_warmup_strain: 20.0,
-            sigmas: 3.0,
-            tolerance: 0.01,
         }
     }
 }

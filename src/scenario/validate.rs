@@ -177,15 +177,13 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     c.non_negative("run.strain", r.strain)?;
     if let Some(st) = &r.steady {
         c.positive("run.steady.window_strain", st.window_strain)?;
-        c.positive("run.steady.sigmas", st.sigmas)?;
-        c.non_negative("run.steady.tolerance", st.tolerance)?;
         let least = r.warmup_strain + 2.0 * st.window_strain;
         if !(st.max_warmup_strain.is_finite() && st.max_warmup_strain >= least) {
             return Err(c.err(
                 "run.steady.max_warmup_strain",
                 format!(
                     "must be at least run.warmup_strain + 2 · window_strain = {least} \
-                     (two windows to compare), got {}",
+                     (two windows of batches), got {}",
                     st.max_warmup_strain
                 ),
             ));

@@ -167,7 +167,7 @@ fn shear_cell(cohesion: Option<f64>, extra_obs: &str) -> (Simulation, grains::si
     };
     let src = format!(
         "(seed: 3, grains: (count: 200), cell: (width: 12.0), walls: (speed: 0.5), \
-         run: (warmup_strain: 1.0, strain: 2.0), \
+         run: (warmup_strain: 1.0, steady: None, strain: 2.0), \
          observables: [TimeSeries(every: 20){extra_obs}], plugins: {plugins})"
     );
     let l = LoadedScenario::from_str(&src, "test").unwrap();

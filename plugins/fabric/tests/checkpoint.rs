@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 const SCENARIO: &str = r#"(
     grains: (count: 150), cell: (width: 10.0), contact: (stiffness: 2e3), walls: (speed: 1.0),
-    run: (warmup_strain: 0.2, strain: 0.5),
+    run: (warmup_strain: 0.2, steady: None, strain: 0.5),
     observables: [TimeSeries(every: 10)],
     plugins: [(name: "fabric", params: (every: 5, bin_width: 1.0, blocks: 4, write_every: 7))],
 )"#;

@@ -137,7 +137,7 @@ fn principal_direction_and_anisotropy_of_known_tensors() {
 fn sheared(speed: f64, dir: Option<std::path::PathBuf>) -> Simulation {
     let src = format!(
         "(seed: 5, grains: (count: 200), cell: (width: 12.0), walls: (speed: {speed}), \
-         run: (warmup_strain: 1.0, strain: 2.0), observables: [], \
+         run: (warmup_strain: 1.0, steady: None, strain: 2.0), observables: [], \
          plugins: [(name: \"fabric\", params: (every: 20, bin_width: 1.0, blocks: 5))])"
     );
     let l = LoadedScenario::from_str(&src, "test").unwrap();

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 const SCENARIO: &str = r#"(
     grains: (count: 150), cell: (width: 10.0), contact: (stiffness: 2e3), walls: (speed: 1.0),
-    run: (warmup_strain: 0.3, strain: 0.5),
+    run: (warmup_strain: 0.3, steady: None, strain: 0.5),
     observables: [TimeSeries(every: 10)],
     plugins: [(name: "pressure_oscillation", params: (amplitude: 0.5, period: 2.0))],
 )"#;

@@ -2,7 +2,7 @@ use grains::{LoadedScenario, SimOptions, Simulation};
 
 const SCENARIO: &str = r#"(
     grains: (count: 200), cell: (width: 12.0), walls: (speed: 1.0),
-    run: (warmup_strain: 1.0, strain: 1.0),
+    run: (warmup_strain: 1.0, steady: None, strain: 1.0),
     observables: [TimeSeries(every: 10)],
     plugins: [(name: "pressure_oscillation", params: (amplitude: 0.5, period: 5.0))],
 )"#;
