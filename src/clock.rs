@@ -40,6 +40,10 @@ pub struct Clock {
     pub shear_start: f64,
     /// Shear strain since shearing started (relative wall displacement / gap).
     pub strain: f64,
+    /// Step at which shearing started (the compression may run at another dt).
+    pub shear_start_step: Option<u64>,
+    /// The compression's time step (`dt` until shearing starts).
+    pub dt_prepare: f64,
 }
 
 impl Clock {
@@ -52,6 +56,17 @@ impl Clock {
             phase: Phase::Prepare,
             shear_start: 0.0,
             strain: 0.0,
+            shear_start_step: None,
+            dt_prepare: dt,
+        }
+    }
+
+    /// The time at a step of this run (the compression's steps at its own dt).
+    pub fn time_at(&self, step: u64) -> f64 {
+        match self.shear_start_step {
+            Some(s0) if step > s0 => self.shear_start + (step - s0) as f64 * self.dt,
+            Some(s0) => s0.min(step) as f64 * self.dt_prepare,
+            None => step as f64 * self.dt_prepare,
         }
     }
 }

@@ -126,7 +126,6 @@ impl SimPlugin for ServoPlugin {
             let n = |side: usize| st.wall_slots[side].len() as f64;
             ([m(0), m(1)], [n(0), n(1)])
         };
-        let dt = b.world.resource::<crate::clock::Clock>().dt;
         let g = &b.scenario.grains;
         let m_mean = g.mean_mass();
         let prm = *b.world.resource::<crate::contact::ContactParams>();
@@ -136,7 +135,6 @@ impl SimPlugin for ServoPlugin {
             contact_damping: [n_wall[0] * per_grain, n_wall[1] * per_grain],
             pressure: w.pressure,
             mode: crate::walls::ServoMode::Piston,
-            dt,
             wall_mass,
             sigma_sum: 0.0,
             sigma_samples: 0,

@@ -363,7 +363,12 @@ impl Simulation {
         world.insert_resource(store);
         world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
         world.insert_resource(params);
-        world.insert_resource(Clock::new(d.dt));
+        // a shear cell compresses first, at the compression's dt
+        world.insert_resource(Clock::new(if wall_z.is_some() {
+            d.dt_prepare
+        } else {
+            d.dt
+        }));
         world.insert_resource(crate::observe::PairForceLog::default());
         world.insert_resource(RunState::default());
         spawn_zones(&mut world, s);
@@ -640,11 +645,14 @@ impl Simulation {
     pub fn start_shear(&mut self) {
         let s = &self.loaded.scenario;
         let v = s.walls.speed;
+        let dt = self.loaded.derived.dt;
         self.set_wall_speed(v);
         self.set_dashpot_servo();
         let mut c = self.world.resource_mut::<Clock>();
         c.phase = Phase::Warmup;
         c.shear_start = c.time;
+        c.shear_start_step = Some(c.step);
+        c.dt = dt;
         c.strain = 0.0;
     }
 

@@ -72,8 +72,6 @@ pub struct ServoTarget {
     pub pressure: f64,
     /// How the wall responds.
     pub mode: ServoMode,
-    /// Time step (for the piston).
-    pub dt: f64,
     /// Mass of each wall's grains (bottom, top), the piston's inertia.
     pub wall_mass: [f64; 2],
     /// The shear-phase dashpot per unit length, c = β 2√(k_n m̄)/d, used
@@ -137,6 +135,7 @@ pub fn wall_shear_stress(w: &WallBody, width: f64) -> f64 {
 /// estimate would correlate with the wall's acceleration and bias ⟨σ_zz⟩.
 pub fn servo_system(
     store: Res<GrainStore>,
+    clock: Res<crate::clock::Clock>,
     mut target: ResMut<ServoTarget>,
     mut walls: Query<&mut WallBody, With<Servo>>,
 ) {
@@ -152,9 +151,7 @@ pub fn servo_system(
         let excess = (sigma - target.pressure) * l;
         let u = match target.mode {
             ServoMode::Dashpot { c } => (excess + cd * u0) / (c * l + cd),
-            ServoMode::Piston => {
-                u0 + target.dt * excess / (target.wall_mass[side] + cd * target.dt)
-            }
+            ServoMode::Piston => u0 + clock.dt * excess / (target.wall_mass[side] + cd * clock.dt),
         };
         w.vz = sign * u;
     }

@@ -380,7 +380,7 @@ fn shear_cell_frames_have_wall_types_and_a_resumed_run_rewrites_them() {
     assert_eq!(pvd[1].1, "snapshots/grains_0000000010.vtp");
     // the collection is rebuilt from the frames present
     std::fs::remove_file(snap.join(frame_name(10, "vtp"))).unwrap();
-    assert_eq!(rebuild_pvd(&dir, 0.5).unwrap(), 1);
+    assert_eq!(rebuild_pvd(&dir, &|s| s as f64 * 0.5).unwrap(), 1);
     assert_eq!(
         read_pvd(&dir.join(PVD_FILE)),
         [(2.5, "snapshots/grains_0000000005.vtp".to_string())]

@@ -51,8 +51,6 @@ pub struct Snapshots {
     /// The run folder (`None`: frames are gathered but not written, as in
     /// tests without a folder).
     pub dir: Option<PathBuf>,
-    /// Time step (frame times in the `.pvd` are step × dt).
-    pub dt: f64,
     /// Frames captured by this run.
     pub captured: u64,
     frame: Frame,
@@ -320,7 +318,7 @@ pub fn frames_present(run_dir: &Path, ext: &str) -> std::io::Result<Vec<u64>> {
 /// its `snapshots/` folder, in step order, at time step × `dt`. Returns the
 /// number of frames listed. Usable on its own, e.g. after frames were
 /// deleted or after a resumed run.
-pub fn rebuild_pvd(run_dir: &Path, dt: f64) -> std::io::Result<usize> {
+pub fn rebuild_pvd(run_dir: &Path, time_of: &dyn Fn(u64) -> f64) -> std::io::Result<usize> {
     let steps = frames_present(run_dir, "vtp")?;
     let mut s = String::from(
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n",
@@ -329,7 +327,7 @@ pub fn rebuild_pvd(run_dir: &Path, dt: f64) -> std::io::Result<usize> {
         let _ = writeln!(
             s,
             "    <DataSet timestep=\"{:e}\" group=\"\" part=\"0\" file=\"{FRAMES_DIR}/{}\"/>",
-            st as f64 * dt,
+            time_of(st),
             frame_name(st, "vtp")
         );
     }
@@ -345,8 +343,9 @@ impl Snapshots {
         &mut self,
         st: &GrainStore,
         list: &NeighborList,
-        step: u64,
+        clock: &Clock,
     ) -> std::io::Result<()> {
+        let step = clock.step;
         let n = st.len();
         self.z_slot.clear();
         self.z_slot.resize(n, 0);
@@ -386,7 +385,7 @@ impl Snapshots {
                         &frames.join(frame_name(step, "vtp")),
                         &self.frame.to_vtp(),
                     )?;
-                    rebuild_pvd(dir, self.dt)?;
+                    rebuild_pvd(dir, &|s| clock.time_at(s))?;
                 }
                 SnapshotFormat::LammpsDump => {
                     crate::output::write_atomic(
@@ -415,7 +414,7 @@ pub fn snapshots_system(
     if clock.step % s.spec.every != 0 {
         return;
     }
-    if let Err(e) = s.capture(&store, &list, clock.step) {
+    if let Err(e) = s.capture(&store, &list, &clock) {
         eprintln!(
             "grains: cannot write the snapshot of step {} in {}: {e}",
             clock.step,
@@ -441,11 +440,9 @@ impl SimPlugin for SnapshotsPlugin {
                 path: frames.display().to_string(),
             })?;
         }
-        let dt = b.world.resource::<Clock>().dt;
         b.insert_resource(Snapshots {
             spec: self.0.clone(),
             dir,
-            dt,
             captured: 0,
             frame: Frame::default(),
             cells: CellList::default(),

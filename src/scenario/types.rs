@@ -220,6 +220,12 @@ pub struct PressureStep {
 pub struct TimeSpec {
     /// dt / t_c, where t_c is the binary contact time of two mean grains.
     pub dt_over_tc: f64,
+    /// dt / t_c while compressing the loose start (shearing uses
+    /// `dt_over_tc`). The compression's end state is re-settled and then
+    /// sheared at the shear dt, so a coarser step only costs it accuracy
+    /// it does not need: t_c/10 keeps every pair far below the stability
+    /// limit (≈ 0.3 t_c for the lightest pair at ±20 %).
+    pub prepare_dt_over_tc: f64,
     /// Verlet neighbour-list skin, in d.
     pub skin: f64,
     /// Accept a time step above the integrator's stability limit.
@@ -230,6 +236,7 @@ impl Default for TimeSpec {
     fn default() -> Self {
         Self {
             dt_over_tc: 0.02,
+            prepare_dt_over_tc: 0.1,
             skin: 0.2,
             allow_unstable: false,
         }

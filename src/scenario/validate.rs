@@ -18,6 +18,8 @@ pub struct Derived {
     pub tc: f64,
     /// Time step.
     pub dt: f64,
+    /// The compression's time step.
+    pub dt_prepare: f64,
     /// The largest stable time step (lightest pair).
     pub dt_limit: f64,
     /// Damping ratio realising the requested restitution.
@@ -118,6 +120,7 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     let t = &s.time;
     c.positive("time.dt_over_tc", t.dt_over_tc)?;
     c.positive("time.skin", t.skin)?;
+    c.positive("time.prepare_dt_over_tc", t.prepare_dt_over_tc)?;
     let mass = |d: f64| g.density * PI * d * d / 4.0;
     let m_mean = mass(g.diameter);
     let tc = params.contact_time(0.5 * m_mean);
@@ -131,6 +134,19 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
                  of the lightest pair (two grains of diameter {d_min}); lower dt_over_tc or set \
                  time.allow_unstable: true",
                 t.dt_over_tc,
+                dt_limit / tc
+            ),
+        ));
+    }
+
+    let dt_prepare = t.prepare_dt_over_tc * tc;
+    if dt_prepare >= dt_limit && !t.allow_unstable {
+        return Err(c.err(
+            "time.prepare_dt_over_tc",
+            format!(
+                "the compression's dt = {dt_prepare:.4e} ({:.4} t_c) is above the stability limit \
+                 {dt_limit:.4e} ({:.4} t_c) of the lightest pair; lower prepare_dt_over_tc",
+                t.prepare_dt_over_tc,
                 dt_limit / tc
             ),
         ));
@@ -309,11 +325,12 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
         d_max,
         tc,
         dt,
+        dt_prepare,
         dt_limit,
         zeta: params.zeta,
         gap_estimate,
         shear_steps_estimate: (shear_time / dt).ceil() as u64,
-        prepare_steps_max: (r.max_prepare_time / dt).ceil() as u64,
+        prepare_steps_max: (r.max_prepare_time / dt_prepare).ceil() as u64,
     })
 }
 
