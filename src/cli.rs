@@ -150,6 +150,11 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 d.dt, l.scenario.time.dt_over_tc
             );
             println!(
+                "  dt while compressing    = {:.6e} (= {:.4} t_c)",
+                d.dt_prepare,
+                d.dt_prepare / d.tc
+            );
+            println!(
                 "  dt stability limit      = {:.6e} (= {:.4} t_c)",
                 d.dt_limit,
                 d.dt_limit / d.tc

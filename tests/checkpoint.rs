@@ -20,7 +20,7 @@ const SCENARIO: &str = r#"(
     grains: (count: 120),
     cell: (width: 10.0), contact: (stiffness: 2e3),
     walls: (speed: 1.0, pressure_steps: [(at_strain: 0.2, pressure: 1.2)]),
-    run: (warmup_strain: 0.3, steady: (window_strain: 0.15, max_warmup_strain: 2.0), strain: 0.6, checkpoint_every: 7000),
+    run: (warmup_strain: 0.3, steady: (window_strain: 0.15, max_warmup_strain: 5.0), strain: 0.6, checkpoint_every: 7000),
     forcing: [BufferLayers(amplitude: 0.3, thickness: 3.0, sigma: 1.0)],
     observables: [
         TimeSeries(every: 50),

@@ -223,9 +223,11 @@ pub struct TimeSpec {
     /// dt / t_c while compressing the loose start (shearing uses
     /// `dt_over_tc`). The compression's end state is re-settled and then
     /// sheared at the shear dt, so a coarser step only costs it accuracy
-    /// it does not need: t_c/10 keeps every pair far below the stability
-    /// limit (≈ 0.3 t_c for the lightest pair at ±20 %).
-    pub prepare_dt_over_tc: f64,
+    /// it does not need. `None` (the default): t_c/10, at most half the
+    /// stability limit of the lightest pair (≈ 0.3 t_c at ±20 % and
+    /// k_t = k_n/2), never below the shear dt; a value given here is used
+    /// as it is, and refused above the stability limit.
+    pub prepare_dt_over_tc: Option<f64>,
     /// Verlet neighbour-list skin, in d.
     pub skin: f64,
     /// Accept a time step above the integrator's stability limit.
@@ -236,7 +238,7 @@ impl Default for TimeSpec {
     fn default() -> Self {
         Self {
             dt_over_tc: 0.02,
-            prepare_dt_over_tc: 0.1,
+            prepare_dt_over_tc: None,
             skin: 0.2,
             allow_unstable: false,
         }

@@ -120,7 +120,6 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     let t = &s.time;
     c.positive("time.dt_over_tc", t.dt_over_tc)?;
     c.positive("time.skin", t.skin)?;
-    c.positive("time.prepare_dt_over_tc", t.prepare_dt_over_tc)?;
     let mass = |d: f64| g.density * PI * d * d / 4.0;
     let m_mean = mass(g.diameter);
     let tc = params.contact_time(0.5 * m_mean);
@@ -139,14 +138,20 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
         ));
     }
 
-    let dt_prepare = t.prepare_dt_over_tc * tc;
-    if dt_prepare >= dt_limit && !t.allow_unstable {
+    let dt_prepare = match t.prepare_dt_over_tc {
+        Some(f) => {
+            c.positive("time.prepare_dt_over_tc", f)?;
+            f * tc
+        }
+        None => (0.1 * tc).min(0.5 * dt_limit).max(dt),
+    };
+    if t.prepare_dt_over_tc.is_some() && dt_prepare >= dt_limit && !t.allow_unstable {
         return Err(c.err(
             "time.prepare_dt_over_tc",
             format!(
                 "the compression's dt = {dt_prepare:.4e} ({:.4} t_c) is above the stability limit \
                  {dt_limit:.4e} ({:.4} t_c) of the lightest pair; lower prepare_dt_over_tc",
-                t.prepare_dt_over_tc,
+                dt_prepare / tc,
                 dt_limit / tc
             ),
         ));
