@@ -589,7 +589,13 @@ fn shear_cell_force_balance_and_outputs() {
         "tau mean {tm:.4}, max deviation {tdev:.4}, error bar {:.4}",
         tau[z.len() / 2].error
     );
-    assert!(tm > 0.0 && tdev < 0.06 * tm, "tau not uniform: {tv:?}");
+    // uniform within the noise: the largest deviation of ~20 correlated bins
+    // from their mean is ≈ 2σ of one bin for Gaussian noise, so 3σ (with both
+    // walls servo-controlled the bin error is ≈ 5 % of τ here, measured); and
+    // the error must be small enough for that to mean something
+    let te = tau[z.len() / 2].error;
+    assert!(te < 0.1 * tm, "tau error bar {te} too large to test");
+    assert!(tm > 0.0 && tdev < 3.0 * te, "tau not uniform: {tv:?}");
     for &k in &inside {
         assert!(szz[k].error.is_finite() && szz[k].error > 0.0);
     }
@@ -647,7 +653,7 @@ fn gammadot_bulk_average_matches_velocity_profile() {
         grains: (count: 200),
         cell: (width: 12.0),
         walls: (speed: 3.0),
-        run: (warmup_strain: 3.0, steady: None, strain: 12.0),
+        run: (warmup_strain: 3.0, steady: None, strain: 16.0),
         observables: [
             Rheology(every: 20, bin_width: 1.0),
             ShearRateField(every: 20, bulk_margin: 3.0),
