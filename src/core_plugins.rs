@@ -390,7 +390,8 @@ impl SimPlugin for RheologyPlugin {
             s.grains.diameter,
             s.grains.density,
             b.out_dir.as_deref(),
-        );
+        )
+        .with_buffer(crate::observe::rheology::buffer_geometry(&s.forcing));
         b.insert_resource(r);
         // plugins' pair forces (cohesion, ...) on the steps it samples
         b.world

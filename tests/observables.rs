@@ -452,12 +452,20 @@ fn fits_on_synthetic_noisy_data() {
         .iter()
         .map(|&z| (p * (z / l).exp() + m * (-z / l).exp()) * (1.0 + noise(0.02)))
         .collect();
-    let e = fits::fit_exp_relaxation(&zr, &yr, 0.05, 1e3);
+    let pr: Vec<(f64, f64, f64)> = zr
+        .iter()
+        .zip(&yr)
+        .map(|(&z, &y)| (z, y, 0.02 * (p * (z / l).exp() + m * (-z / l).exp())))
+        .collect();
+    let e = fits::fit_exp_relaxation(&pr, 0.05, 1e3).unwrap();
     eprintln!(
-        "relaxation fit: ell = {:.4} (4), plus = {:.4} (0.3), minus = {:.4} (0.1)",
-        e.ell, e.plus, e.minus
+        "relaxation fit: ell = {:.4} ± {:.4} (4), plus = {:.4} (0.3), minus = {:.4} (0.1), chi2/dof {:.3}",
+        e.ell, e.ell_err, e.plus, e.minus, e.chi2_dof
     );
     assert!((e.ell - l).abs() < 0.05 * l);
+    // gaussian noise of the stated size: χ²/dof = 1 within 4 × √(2/dof)
+    assert!((e.chi2_dof - 1.0).abs() < 4.0 * (2.0f64 / 38.0).sqrt());
+    assert!((e.ell - l).abs() < 4.0 * e.ell_err);
     assert!((e.plus - p).abs() < 0.05 * p && (e.minus - m).abs() < 0.1 * m);
 
     let u: Vec<f64> = z.iter().map(|&z| 3.0 * z + 1.0).collect();

@@ -114,6 +114,11 @@ pub fn fit_cosh(z: &[f64], y: &[f64], xi_min: f64, xi_max: f64) -> CoshFit {
     }
 }
 
+/// χ²/dof above which a relaxation fit is flagged as poor: the model
+/// a e^{z/ℓ} + b e^{−z/ℓ} does not describe the profile within its errors
+/// (with honest errors χ²/dof scatters around 1 by ~√(2/dof)).
+pub const POOR_CHI2_DOF: f64 = 3.0;
+
 /// Result of [`fit_exp_relaxation`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RelaxationFit {
@@ -123,55 +128,107 @@ pub struct RelaxationFit {
     pub minus: f64,
     /// Relaxation length ℓ.
     pub ell: f64,
-    /// Root-mean-square residual.
-    pub rms: f64,
+    /// Standard error of ℓ: half the interval where χ² stays within
+    /// Δχ² = max(1, χ²/dof) of its minimum (infinite when a side is open
+    /// inside the search range).
+    pub ell_err: f64,
+    /// χ² per degree of freedom (points − 3).
+    pub chi2_dof: f64,
+    /// Points fitted.
+    pub points: usize,
 }
 
-/// Least-squares fit of `y = a e^{z/ℓ} + b e^{−z/ℓ}` (the linearised
-/// non-local rheology away from a shear band), ℓ searched in
-/// `[l_min, l_max]`, (a, b) solved linearly for each ℓ.
-pub fn fit_exp_relaxation(z: &[f64], y: &[f64], l_min: f64, l_max: f64) -> RelaxationFit {
-    let pts = pts(z, y);
-    if pts.len() < 3 {
-        return RelaxationFit {
-            plus: f64::NAN,
-            minus: f64::NAN,
-            ell: f64::NAN,
-            rms: f64::NAN,
-        };
+impl RelaxationFit {
+    /// The fitted y at z.
+    pub fn at(&self, z: f64) -> f64 {
+        self.plus * (z / self.ell).exp() + self.minus * (-z / self.ell).exp()
+    }
+
+    /// χ²/dof above [`POOR_CHI2_DOF`].
+    pub fn poor(&self) -> bool {
+        !(self.chi2_dof <= POOR_CHI2_DOF)
+    }
+}
+
+/// Weighted least-squares fit of `y = a e^{z/ℓ} + b e^{−z/ℓ}` (the
+/// linearised non-local rheology in a homogeneous stress field) to
+/// `(z, y, σ_y)` points, weights 1/σ²; ℓ searched in `[l_min, l_max]`,
+/// (a, b) solved linearly for each ℓ, ℓ's error from the χ² profile (see
+/// [`RelaxationFit`]). Points with a non-finite value or a non-positive
+/// error are skipped; `None` with fewer than 4 points. The one routine of
+/// the `Rheology` observable and of the `ell` figure.
+pub fn fit_exp_relaxation(
+    pts: &[(f64, f64, f64)],
+    l_min: f64,
+    l_max: f64,
+) -> Option<RelaxationFit> {
+    let pts: Vec<(f64, f64, f64)> = pts
+        .iter()
+        .copied()
+        .filter(|&(z, y, e)| z.is_finite() && y.is_finite() && e.is_finite() && e > 0.0)
+        .collect();
+    if pts.len() < 4 {
+        return None;
     }
     // centre z for conditioning
     let zm = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
     let solve = |l: f64| {
         let (mut pp, mut pm, mut mm, mut py, mut my) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &(z, y) in &pts {
+        for &(z, y, s) in &pts {
+            let w = 1.0 / (s * s);
             let (e, f) = (((z - zm) / l).exp(), (-(z - zm) / l).exp());
-            pp += e * e;
-            pm += e * f;
-            mm += f * f;
-            py += e * y;
-            my += f * y;
+            pp += w * e * e;
+            pm += w * e * f;
+            mm += w * f * f;
+            py += w * e * y;
+            my += w * f * y;
         }
         let det = pp * mm - pm * pm;
-        let (a, b) = if det.abs() > 1e-300 {
-            ((py * mm - my * pm) / det, (my * pp - py * pm) / det)
-        } else {
-            (0.0, 0.0)
-        };
-        let r: f64 = pts
+        if !(det.abs() > 1e-14 * pp * mm) {
+            return None;
+        }
+        let (a, b) = ((py * mm - my * pm) / det, (my * pp - py * pm) / det);
+        let c: f64 = pts
             .iter()
-            .map(|&(z, y)| (y - a * ((z - zm) / l).exp() - b * (-(z - zm) / l).exp()).powi(2))
+            .map(|&(z, y, s)| {
+                ((y - a * ((z - zm) / l).exp() - b * (-(z - zm) / l).exp()) / s).powi(2)
+            })
             .sum();
-        (a, b, r)
+        Some((a, b, c))
     };
-    let ell = minimise_log(|l| solve(l).2, l_min, l_max);
-    let (a, b, r) = solve(ell);
-    RelaxationFit {
+    let chi2 = |l: f64| solve(l).map_or(f64::INFINITY, |r| r.2);
+    let ell = minimise_log(chi2, l_min, l_max);
+    let (a, b, cmin) = solve(ell)?;
+    let dof = (pts.len() - 3) as f64;
+    let delta = (cmin / dof).max(1.0);
+    // walk out on a log grid until χ² rises by delta on each side
+    let bound = |dir: f64| -> f64 {
+        let mut l = ell;
+        for _ in 0..2000 {
+            l *= (dir * 0.005f64).exp();
+            if !(l_min..=l_max).contains(&l) {
+                return f64::INFINITY;
+            }
+            if chi2(l) > cmin + delta {
+                return l;
+            }
+        }
+        f64::INFINITY
+    };
+    let (l_lo, l_hi) = (bound(-1.0), bound(1.0));
+    let ell_err = if l_lo.is_finite() && l_hi.is_finite() {
+        0.5 * (l_hi - l_lo)
+    } else {
+        f64::INFINITY
+    };
+    Some(RelaxationFit {
         plus: a * (-zm / ell).exp(),
         minus: b * (zm / ell).exp(),
         ell,
-        rms: (r / pts.len() as f64).sqrt(),
-    }
+        ell_err,
+        chi2_dof: cmin / dof,
+        points: pts.len(),
+    })
 }
 
 fn pts(z: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
@@ -217,4 +274,36 @@ pub fn inward_crossings(z: &[f64], y: &[f64], level: f64) -> [f64; 2] {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Synthetic relaxation with ±2 % alternating noise and 3 % error bars:
+    /// ℓ within a few % with a finite error below 0.5, χ²/dof ≈ (2/3)² < 1.
+    #[test]
+    fn relaxation_fit_recovers_ell_with_an_error() {
+        let (a, b, l) = (0.01, 0.004, 4.0);
+        let pts: Vec<_> = (0..21)
+            .map(|k| {
+                let z = -10.0 + k as f64;
+                let g = a * (z / l).exp() + b * (-z / l).exp();
+                let noise = if k % 2 == 0 { 1.0 } else { -1.0 } * 0.02 * g;
+                (z, g + noise, 0.03 * g)
+            })
+            .collect();
+        let f = fit_exp_relaxation(&pts, 0.2, 500.0).unwrap();
+        assert!((f.ell - l).abs() < 0.2, "{f:?}");
+        assert!(f.ell_err > 0.0 && f.ell_err < 0.5, "{f:?}");
+        assert!((f.at(0.0) - (a + b)).abs() < 0.05 * (a + b));
+        assert!(f.chi2_dof < 1.0 && !f.poor(), "{f:?}");
+        assert!(fit_exp_relaxation(&pts[..3], 0.2, 500.0).is_none());
+        // errors 10 times too small: χ²/dof ≈ 44, flagged, and ℓ's error
+        // grows with √(χ²/dof) instead of shrinking tenfold
+        let tight: Vec<_> = pts.iter().map(|&(z, g, e)| (z, g, 0.1 * e)).collect();
+        let t = fit_exp_relaxation(&tight, 0.2, 500.0).unwrap();
+        assert!(t.poor() && t.chi2_dof > 20.0, "{t:?}");
+        assert!(t.ell_err > 0.5 * f.ell_err, "{t:?} vs {f:?}");
+    }
 }

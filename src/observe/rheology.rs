@@ -18,11 +18,16 @@
 //!   where flowing hypostatic packings leave few non-rattlers);
 //! * scalars: `A cosh(z/ξ)` fitted to δZ (`dZ_all`), γ̇_m at the centre, the positions
 //!   z_b where |Y| comes down through 1 from each wall and γ̇_b = mean |γ̇|
-//!   there, and the relaxation length ℓ of `a e^{z/ℓ} + b e^{−z/ℓ}` fitted to
-//!   γ̇ between them (all only inside `fit_margin` from the walls).
+//!   there (all only inside `fit_margin` from the walls), and, when |Y|
+//!   crosses 1 on both sides (a bulk below yield), the relaxation length ℓ
+//!   of `a e^{z/ℓ} + b e^{−z/ℓ}` fitted to γ̇ where the stress is
+//!   homogeneous (see [`homogeneous_half_width`]: outside the buffer
+//!   layers), weighted by γ̇'s block errors, with ℓ's error from the χ²
+//!   profile and the fit's χ²/dof ([`fits::fit_exp_relaxation`], the
+//!   routine the `ell` figure uses too).
 //!
-//! Every derived quantity, scalars included, is evaluated on each block for
-//! its error bar. Bins are fixed in z relative to the instantaneous cell
+//! Every derived quantity, scalars but ℓ included, is evaluated on each
+//! block for its error bar. Bins are fixed in z relative to the instantaneous cell
 //! centre (z = 0 without walls). Outputs: `rheology.csv`,
 //! `rheology_scalars.csv` and PNGs, rewritten every `write_every` samples and
 //! when the simulation is dropped.
@@ -97,19 +102,48 @@ pub const PROFILE_COLUMNS: [(&str, &str); 26] = [
 ];
 
 /// Names and units of the scalars, in output order.
-pub const SCALARS: [(&str, &str); 11] = [
+pub const SCALARS: [(&str, &str); 13] = [
     ("half_gap", "d"),
     ("gammadot_m", "sqrt(P/rho)/d"),
     ("z_b_bottom", "d"),
     ("z_b_top", "d"),
     ("gammadot_b", "sqrt(P/rho)/d"),
     ("ell", "d"),
+    ("ell_chi2_dof", "-"),
+    ("ell_z_max", "d"),
     ("dZ_cosh_A", "contacts/grain"),
     ("dZ_cosh_xi", "d"),
     ("Z_mean", "contacts/grain"),
     ("zeta_mean", "-"),
     ("P_mean", "P"),
 ];
+
+/// Search range of ℓ in d (the fit's lower bound is far below a grain,
+/// the upper far above any gap).
+pub const ELL_RANGE: (f64, f64) = (0.05, 1.0e3);
+
+/// H_g and σ of a scenario's `BufferLayers` forcing (`None` without one).
+pub fn buffer_geometry(forcing: &[crate::scenario::Forcing]) -> Option<(f64, f64)> {
+    forcing.iter().find_map(|f| match *f {
+        crate::scenario::Forcing::BufferLayers {
+            thickness, sigma, ..
+        } => Some((thickness, sigma)),
+        _ => None,
+    })
+}
+
+/// Half-width of the region where the stress is homogeneous, in which ℓ
+/// is fitted: |z| < H − H_g/2 − 3σ with buffer layers of thickness H_g and
+/// width σ (`buffer`; their Gaussians are centred at ±(H − H_g/2) and fall
+/// below 1.1 % of their peak 3σ inside), or |z| < H − `wall_margin`
+/// without them (the shear bands at rough walls). H is the half gap
+/// between the walls' grain centre lines.
+pub fn homogeneous_half_width(half_gap: f64, buffer: Option<(f64, f64)>, wall_margin: f64) -> f64 {
+    match buffer {
+        Some((h_g, sigma)) => half_gap - 0.5 * h_g - 3.0 * sigma,
+        None => half_gap - wall_margin,
+    }
+}
 
 /// Read μ_c from a calibration file: the first number in it (`#` starts a comment).
 pub fn read_mu_c(path: &str) -> Result<f64, String> {
@@ -152,6 +186,9 @@ pub struct Rheology {
     pub blocks: Blocks,
     /// Contact network buffers.
     pub network: Network,
+    /// H_g and σ of the buffer layers (`None` without), for the ℓ fit region.
+    #[serde(default)]
+    pub buffer: Option<(f64, f64)>,
     /// Sum of the recorded extra pair forces on each slot (scratch).
     #[serde(skip)]
     extra_force: Vec<DVec2>,
@@ -221,9 +258,16 @@ impl Rheology {
             width: 0.0,
             blocks,
             network: Network::default(),
+            buffer: None,
             extra_force: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
         }
+    }
+
+    /// The same, with the buffer layers' H_g and σ (see [`buffer_geometry`]).
+    pub fn with_buffer(mut self, buffer: Option<(f64, f64)>) -> Self {
+        self.buffer = buffer;
+        self
     }
 
     /// Checkpoint restore: the saved blocks, written to this run's folder.
@@ -451,23 +495,13 @@ impl Rheology {
         };
         let gd_in = masked(&cols[1]);
         let gd_m = fits::interpolate(&z, &gd_in, 0.0);
-        let (mut zb, mut gd_b, mut ell) = ([nan; 2], nan, nan);
+        let (mut zb, mut gd_b) = ([nan; 2], nan);
         if self.mu_c.is_some() {
             zb = fits::inward_crossings(&z, &masked(&cols[14]), 1.0);
             if zb[0].is_finite() && zb[1].is_finite() && zb[0] < zb[1] {
                 let g0 = fits::interpolate(&z, &gd_in, zb[0]).abs();
                 let g1 = fits::interpolate(&z, &gd_in, zb[1]).abs();
                 gd_b = 0.5 * (g0 + g1);
-                let bulk: Vec<f64> = (0..nb)
-                    .map(|k| {
-                        if z[k] > zb[0] && z[k] < zb[1] {
-                            gd_in[k]
-                        } else {
-                            nan
-                        }
-                    })
-                    .collect();
-                ell = fits::fit_exp_relaxation(&z, &bulk, 0.05, 1.0e3).ell;
             }
         }
         let dz = fits::fit_cosh(&z, &masked(&cols[21]), 0.1, 1.0e3);
@@ -489,7 +523,10 @@ impl Rheology {
             zb[0],
             zb[1],
             gd_b,
-            ell,
+            // ℓ, its χ²/dof and region: weighted fit in `result`
+            nan,
+            nan,
+            nan,
             dz.a,
             dz.xi,
             mean_in(&cols[15], &grains),
@@ -510,10 +547,10 @@ impl Rheology {
             Vec::new()
         };
         let nprof = PROFILE_COLUMNS.len();
-        let profiles = (0..nprof)
+        let profiles: Vec<Vec<Estimate>> = (0..nprof)
             .map(|c| est.get(c * nb..(c + 1) * nb).unwrap_or(&[]).to_vec())
             .collect();
-        let scalars = (0..SCALARS.len())
+        let mut scalars: Vec<Estimate> = (0..SCALARS.len())
             .map(|k| {
                 est.get(nprof * nb + k).copied().unwrap_or(Estimate {
                     value: f64::NAN,
@@ -521,6 +558,9 @@ impl Rheology {
                 })
             })
             .collect();
+        if nb > 0 {
+            self.fit_ell(&profiles, &mut scalars);
+        }
         RheologyResult {
             z: self.z(),
             profiles,
@@ -528,6 +568,46 @@ impl Rheology {
             samples: self.blocks.total_n,
             block_len: self.blocks.block_len,
             n_blocks: self.blocks.done.len(),
+        }
+    }
+
+    /// ℓ of the weighted relaxation fit of γ̇ over the homogeneous region
+    /// (only when |Y| crosses 1 on both sides), into `scalars`.
+    fn fit_ell(&self, profiles: &[Vec<Estimate>], scalars: &mut [Estimate]) {
+        let at = |n: &str| SCALARS.iter().position(|c| c.0 == n).unwrap_or(0);
+        let half = scalars[at("half_gap")].value;
+        let zmax = homogeneous_half_width(half, self.buffer, self.spec.fit_margin);
+        scalars[at("ell_z_max")] = Estimate {
+            value: zmax,
+            error: f64::NAN,
+        };
+        let (z0, z1) = (
+            scalars[at("z_b_bottom")].value,
+            scalars[at("z_b_top")].value,
+        );
+        if !(z0 < z1) {
+            return;
+        }
+        let gd = &profiles[PROFILE_COLUMNS
+            .iter()
+            .position(|c| c.0 == "gammadot")
+            .unwrap_or(1)];
+        let pts: Vec<(f64, f64, f64)> = self
+            .z()
+            .iter()
+            .zip(gd)
+            .filter(|(z, _)| z.abs() < zmax)
+            .map(|(&z, e)| (z, e.value, e.error))
+            .collect();
+        if let Some(f) = fits::fit_exp_relaxation(&pts, ELL_RANGE.0, ELL_RANGE.1) {
+            scalars[at("ell")] = Estimate {
+                value: f.ell,
+                error: f.ell_err,
+            };
+            scalars[at("ell_chi2_dof")] = Estimate {
+                value: f.chi2_dof,
+                error: f64::NAN,
+            };
         }
     }
 
