@@ -12,7 +12,7 @@
 
 use super::data::{Numbers, RunData, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
-use super::{FigureName, FigureOptions, FigureOutput, figure_dir, run_plan};
+use super::{FigureName, FigureOptions, FigureOutput};
 use crate::error::GrainsError;
 use crate::theory::fit::{fit_linear_rheology, fit_local};
 
@@ -60,166 +60,166 @@ pub fn bulk_mean(v: &[f64], e: &[f64], bins: &[usize]) -> (f64, f64) {
 
 /// Make the calibration figure.
 pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
-    let (runs, outcomes) = run_plan(opts, FigureName::Calibration)?;
-    let dir = figure_dir(opts, FigureName::Calibration);
-    let mut pts = Vec::new();
-    for (r, o) in runs.iter().zip(&outcomes) {
-        let d = RunData::read(&o.dir)?;
-        let bins = d.inside(BULK_MARGIN);
-        let m = |n: &str| bulk_mean(&d.col(n), &d.col(&format!("{n}_err")), &bins);
-        pts.push(ShearPoint {
-            mu_p: r.loaded.scenario.contact.friction,
-            speed: r.loaded.scenario.walls.speed,
-            i: m("I"),
-            mu: m("mu_eff"),
-            phi: m("phi"),
-            z: m("Z"),
-        });
-    }
-    let mut numbers = Numbers::default();
-    let mut panels = vec![
-        Panel {
-            title: "(a) μ(I) in simple shear".into(),
-            xlabel: "I".into(),
-            ylabel: "μ = τ/P".into(),
-            log_x: true,
-            ..Default::default()
-        },
-        Panel {
-            title: "(b) φ(I)".into(),
-            xlabel: "I".into(),
-            ylabel: "φ".into(),
-            log_x: true,
-            ..Default::default()
-        },
-        Panel {
-            title: "(c) Z(I), all grains".into(),
-            xlabel: "I".into(),
-            ylabel: "Z".into(),
-            log_x: true,
-            ..Default::default()
-        },
-    ];
-    let mut csv_cols: Vec<Vec<f64>> = vec![Vec::new(); 10];
-    for (c, (kind, frictional)) in [("frictional", true), ("frictionless", false)]
-        .into_iter()
-        .enumerate()
-    {
-        let set: Vec<&ShearPoint> = pts
-            .iter()
-            .filter(|p| (p.mu_p > 0.0) == frictional)
-            .collect();
-        if set.is_empty() {
-            continue;
+    super::per_seed(opts, FigureName::Calibration, |dir, runs, outcomes| {
+        let mut pts = Vec::new();
+        for (r, o) in runs.iter().zip(&outcomes) {
+            let d = RunData::read(&o.dir)?;
+            let bins = d.inside(BULK_MARGIN);
+            let m = |n: &str| bulk_mean(&d.col(n), &d.col(&format!("{n}_err")), &bins);
+            pts.push(ShearPoint {
+                mu_p: r.loaded.scenario.contact.friction,
+                speed: r.loaded.scenario.walls.speed,
+                i: m("I"),
+                mu: m("mu_eff"),
+                phi: m("phi"),
+                z: m("Z"),
+            });
         }
-        for p in &set {
-            for (k, v) in [
-                p.mu_p, p.speed, p.i.0, p.i.1, p.mu.0, p.mu.1, p.phi.0, p.phi.1, p.z.0, p.z.1,
-            ]
+        let mut numbers = Numbers::default();
+        let mut panels = vec![
+            Panel {
+                title: "(a) μ(I) in simple shear".into(),
+                xlabel: "I".into(),
+                ylabel: "μ = τ/P".into(),
+                log_x: true,
+                ..Default::default()
+            },
+            Panel {
+                title: "(b) φ(I)".into(),
+                xlabel: "I".into(),
+                ylabel: "φ".into(),
+                log_x: true,
+                ..Default::default()
+            },
+            Panel {
+                title: "(c) Z(I), all grains".into(),
+                xlabel: "I".into(),
+                ylabel: "Z".into(),
+                log_x: true,
+                ..Default::default()
+            },
+        ];
+        let mut csv_cols: Vec<Vec<f64>> = vec![Vec::new(); 10];
+        for (c, (kind, frictional)) in [("frictional", true), ("frictionless", false)]
             .into_iter()
             .enumerate()
-            {
-                csv_cols[k].push(v);
+        {
+            let set: Vec<&ShearPoint> = pts
+                .iter()
+                .filter(|p| (p.mu_p > 0.0) == frictional)
+                .collect();
+            if set.is_empty() {
+                continue;
             }
-        }
-        let fit_pts: Vec<(f64, f64, Option<f64>)> =
-            set.iter().map(|p| (p.i.0, p.mu.0, Some(p.mu.1))).collect();
-        let lin = fit_linear_rheology(&fit_pts);
-        let law = fit_local(&fit_pts);
-        let x = |f: fn(&ShearPoint) -> (f64, f64)| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-            (
-                set.iter().map(|p| p.i.0).collect(),
-                set.iter().map(|p| f(p).0).collect(),
-                set.iter().map(|p| f(p).1).collect(),
-            )
-        };
-        let (xi, mu, mue) = x(|p| p.mu);
-        panels[0]
-            .series
-            .push(Series::points(kind, xi.clone(), mu, Some(mue), c + 1));
-        let (_, phi, phie) = x(|p| p.phi);
-        panels[1]
-            .series
-            .push(Series::points(kind, xi.clone(), phi, Some(phie), c + 1));
-        let (_, z, ze) = x(|p| p.z);
-        panels[2]
-            .series
-            .push(Series::points(kind, xi.clone(), z, Some(ze), c + 1));
-        let (lo, hi) = xi
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-        let grid: Vec<f64> = (0..=60)
-            .map(|k| (lo / 2.0) * ((hi * 2.0) / (lo / 2.0)).powf(k as f64 / 60.0))
-            .collect();
-        let mut mu_c = f64::NAN;
-        let mut mu_c_err = f64::NAN;
-        let mut source = "none";
-        if let Some(l) = &lin {
-            numbers.put(
-                &format!("lin_mu_c_{kind}"),
-                l.mu_c,
-                l.mu_c_err,
-                "linear fit mu_c + b I",
-            );
-            numbers.put(&format!("lin_b_{kind}"), l.b, l.b_err, "linear fit slope");
-            numbers.put(&format!("lin_chi2_dof_{kind}"), l.chi2_dof, 0.0, "");
-            panels[0].series.push(Series::line(
-                &format!("μc + bI: μc = {:.3}±{:.3}", l.mu_c, l.mu_c_err),
-                grid.clone(),
-                grid.iter().map(|&i| l.mu(i)).collect(),
-                Style::Dashed,
-                c + 1,
-            ));
-            mu_c = l.mu_c;
-            mu_c_err = l.mu_c_err;
-            source = "linear fit";
-        }
-        if let Some(f) = &law {
-            numbers.put(
-                &format!("law_mu_c_{kind}"),
-                f.law.mu_c,
-                f.errors[0],
-                "mu_c + (mu_2 - mu_c)/(1 + I_0/I)",
-            );
-            numbers.put(&format!("law_mu_2_{kind}"), f.law.mu_2, f.errors[1], "");
-            numbers.put(&format!("law_I_0_{kind}"), f.law.i0, f.errors[2], "");
-            numbers.put(&format!("law_chi2_dof_{kind}"), f.chi2_dof, 0.0, "");
-            panels[0].series.push(Series::line(
-                &format!("μ2 form: μc = {:.3}±{:.3}", f.law.mu_c, f.errors[0]),
-                grid.clone(),
-                grid.iter().map(|&i| f.law.mu(i)).collect(),
-                Style::Line,
-                c + 1,
-            ));
-            let better = lin.as_ref().is_none_or(|l| f.chi2_dof < l.chi2_dof);
-            let inside = f.law.i0 > 1.01e-4 && f.law.i0 < 0.99e2;
-            if set.len() >= 4 && f.errors.iter().all(|e| e.is_finite()) && inside && better {
-                mu_c = f.law.mu_c;
-                mu_c_err = f.errors[0];
-                source = "mu_2 form";
+            for p in &set {
+                for (k, v) in [
+                    p.mu_p, p.speed, p.i.0, p.i.1, p.mu.0, p.mu.1, p.phi.0, p.phi.1, p.z.0, p.z.1,
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    csv_cols[k].push(v);
+                }
             }
+            let fit_pts: Vec<(f64, f64, Option<f64>)> =
+                set.iter().map(|p| (p.i.0, p.mu.0, Some(p.mu.1))).collect();
+            let lin = fit_linear_rheology(&fit_pts);
+            let law = fit_local(&fit_pts);
+            let x = |f: fn(&ShearPoint) -> (f64, f64)| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+                (
+                    set.iter().map(|p| p.i.0).collect(),
+                    set.iter().map(|p| f(p).0).collect(),
+                    set.iter().map(|p| f(p).1).collect(),
+                )
+            };
+            let (xi, mu, mue) = x(|p| p.mu);
+            panels[0]
+                .series
+                .push(Series::points(kind, xi.clone(), mu, Some(mue), c + 1));
+            let (_, phi, phie) = x(|p| p.phi);
+            panels[1]
+                .series
+                .push(Series::points(kind, xi.clone(), phi, Some(phie), c + 1));
+            let (_, z, ze) = x(|p| p.z);
+            panels[2]
+                .series
+                .push(Series::points(kind, xi.clone(), z, Some(ze), c + 1));
+            let (lo, hi) = xi
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+            let grid: Vec<f64> = (0..=60)
+                .map(|k| (lo / 2.0) * ((hi * 2.0) / (lo / 2.0)).powf(k as f64 / 60.0))
+                .collect();
+            let mut mu_c = f64::NAN;
+            let mut mu_c_err = f64::NAN;
+            let mut source = "none";
+            if let Some(l) = &lin {
+                numbers.put(
+                    &format!("lin_mu_c_{kind}"),
+                    l.mu_c,
+                    l.mu_c_err,
+                    "linear fit mu_c + b I",
+                );
+                numbers.put(&format!("lin_b_{kind}"), l.b, l.b_err, "linear fit slope");
+                numbers.put(&format!("lin_chi2_dof_{kind}"), l.chi2_dof, 0.0, "");
+                panels[0].series.push(Series::line(
+                    &format!("μc + bI: μc = {:.3}±{:.3}", l.mu_c, l.mu_c_err),
+                    grid.clone(),
+                    grid.iter().map(|&i| l.mu(i)).collect(),
+                    Style::Dashed,
+                    c + 1,
+                ));
+                mu_c = l.mu_c;
+                mu_c_err = l.mu_c_err;
+                source = "linear fit";
+            }
+            if let Some(f) = &law {
+                numbers.put(
+                    &format!("law_mu_c_{kind}"),
+                    f.law.mu_c,
+                    f.errors[0],
+                    "mu_c + (mu_2 - mu_c)/(1 + I_0/I)",
+                );
+                numbers.put(&format!("law_mu_2_{kind}"), f.law.mu_2, f.errors[1], "");
+                numbers.put(&format!("law_I_0_{kind}"), f.law.i0, f.errors[2], "");
+                numbers.put(&format!("law_chi2_dof_{kind}"), f.chi2_dof, 0.0, "");
+                panels[0].series.push(Series::line(
+                    &format!("μ2 form: μc = {:.3}±{:.3}", f.law.mu_c, f.errors[0]),
+                    grid.clone(),
+                    grid.iter().map(|&i| f.law.mu(i)).collect(),
+                    Style::Line,
+                    c + 1,
+                ));
+                let better = lin.as_ref().is_none_or(|l| f.chi2_dof < l.chi2_dof);
+                let inside = f.law.i0 > 1.01e-4 && f.law.i0 < 0.99e2;
+                if set.len() >= 4 && f.errors.iter().all(|e| e.is_finite()) && inside && better {
+                    mu_c = f.law.mu_c;
+                    mu_c_err = f.errors[0];
+                    source = "mu_2 form";
+                }
+            }
+            numbers.put(&format!("mu_c_{kind}"), mu_c, mu_c_err, source);
+            numbers.put(&format!("points_{kind}"), set.len() as f64, 0.0, "");
         }
-        numbers.put(&format!("mu_c_{kind}"), mu_c, mu_c_err, source);
-        numbers.put(&format!("points_{kind}"), set.len() as f64, 0.0, "");
-    }
-    let csv = dir.join("calibration.csv");
-    write_columns(
-        &csv,
-        "simple shear: bulk averages per run (errors: weighted standard errors of the bulk bins)\n\
+        let csv = dir.join("calibration.csv");
+        write_columns(
+            &csv,
+            "simple shear: bulk averages per run (errors: weighted standard errors of the bulk bins)\n\
          units: speed sqrt(P/rho); I, mu, phi dimensionless; Z contacts/grain",
-        &[
-            "mu_p", "speed", "I", "I_err", "mu", "mu_err", "phi", "phi_err", "Z", "Z_err",
-        ],
-        &csv_cols,
-    )?;
-    let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
-    FigureOutput::finish(
-        dir,
-        FigureName::Calibration,
-        &panels,
-        (3, (1500, 500)),
-        vec![csv],
-        numbers,
-        outcomes,
-    )
+            &[
+                "mu_p", "speed", "I", "I_err", "mu", "mu_err", "phi", "phi_err", "Z", "Z_err",
+            ],
+            &csv_cols,
+        )?;
+        let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
+        FigureOutput::finish(
+            dir,
+            FigureName::Calibration,
+            &panels,
+            (3, (1500, 500)),
+            vec![csv],
+            numbers,
+            outcomes,
+        )
+    })
 }

@@ -1,12 +1,13 @@
 //! Reading a run folder's outputs back (`rheology.csv`,
 //! `rheology_scalars.csv`, `gammadot_*.csv`) and the analysis the figures
 //! share: Y(z) with the calibrated μ_c, the positions where |Y| crosses 1,
-//! γ̇_b there, Y_b in the bulk, and a weighted fit of the relaxation length
-//! with its error.
+//! γ̇_b there, Y_b in the bulk, and the weighted fit of the relaxation
+//! length over the homogeneous region with its error.
 
 use crate::error::GrainsError;
-use crate::observe::fits;
-use crate::theory::fit::linear_lsq;
+use crate::observe::fits::{self, RelaxationFit};
+use crate::observe::rheology::ELL_RANGE;
+pub use crate::observe::rheology::homogeneous_half_width;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -222,15 +223,17 @@ impl RunData {
         a
     }
 
-    /// The relaxation fit of γ̇ over the bins with `keep(z)` (see [`fit_relaxation`]).
-    pub fn fit_ell(&self, keep: impl Fn(f64) -> bool) -> Option<RelaxFit> {
+    /// The relaxation fit of γ̇ over the bins with |z| < `z_max` (the
+    /// homogeneous region, see [`homogeneous_half_width`]), by the routine
+    /// of the `Rheology` observable ([`fits::fit_exp_relaxation`]).
+    pub fn fit_ell(&self, z_max: f64) -> Option<RelaxationFit> {
         let gd = self.col("gammadot");
         let gd_e = self.col("gammadot_err");
         let pts: Vec<(f64, f64, f64)> = (0..self.z.len())
-            .filter(|&k| keep(self.z[k]) && gd[k].is_finite() && gd_e[k] > 0.0)
+            .filter(|&k| self.z[k].abs() < z_max)
             .map(|k| (self.z[k], gd[k], gd_e[k]))
             .collect();
-        fit_relaxation(&pts)
+        fits::fit_exp_relaxation(&pts, ELL_RANGE.0, ELL_RANGE.1)
     }
 }
 
@@ -251,87 +254,9 @@ pub struct Analysis {
     /// Relaxation length (filled by the figures that fit it).
     pub ell: Val,
     /// The fit behind `ell`.
-    pub ell_fit: Option<RelaxFit>,
+    pub ell_fit: Option<RelaxationFit>,
     /// Mean pressure in the bulk bins.
     pub p_b: f64,
-}
-
-/// γ̇ = a e^{z/ℓ} + b e^{−z/ℓ}, weighted by 1/σ², with ℓ's error from the
-/// profile of χ²: Δχ² = max(1, χ²/dof).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RelaxFit {
-    /// ℓ.
-    pub ell: f64,
-    /// Its standard error (half the Δχ² interval; infinite when one side is open).
-    pub ell_err: f64,
-    /// Coefficient of e^{z/ℓ}.
-    pub plus: f64,
-    /// Coefficient of e^{−z/ℓ}.
-    pub minus: f64,
-    /// χ² per degree of freedom.
-    pub chi2_dof: f64,
-}
-
-impl RelaxFit {
-    /// The fitted γ̇ at z.
-    pub fn at(&self, z: f64) -> f64 {
-        self.plus * (z / self.ell).exp() + self.minus * (-z / self.ell).exp()
-    }
-}
-
-/// Fit (z, γ̇, σ) points (see [`RelaxFit`]); ℓ in [0.2, 500] d.
-pub fn fit_relaxation(pts: &[(f64, f64, f64)]) -> Option<RelaxFit> {
-    if pts.len() < 4 {
-        return None;
-    }
-    let chi2 = |l: f64| -> Option<(f64, f64, f64)> {
-        let rows: Vec<_> = pts
-            .iter()
-            .map(|&(z, g, e)| (vec![(z / l).exp(), (-z / l).exp()], g, Some(e)))
-            .collect();
-        let f = linear_lsq(&rows)?;
-        let c: f64 = pts
-            .iter()
-            .map(|&(z, g, e)| {
-                let m = f.params[0] * (z / l).exp() + f.params[1] * (-z / l).exp();
-                ((g - m) / e).powi(2)
-            })
-            .sum();
-        Some((c, f.params[0], f.params[1]))
-    };
-    let c = |l: f64| chi2(l).map_or(f64::INFINITY, |r| r.0);
-    let (lo, hi) = (0.2f64, 500.0f64);
-    let ell = fits::minimise_log(c, lo, hi);
-    let (cmin, plus, minus) = chi2(ell)?;
-    let dof = (pts.len() - 3) as f64;
-    let delta = (cmin / dof).max(1.0);
-    // walk out on a log grid until χ² rises by delta on each side
-    let bound = |dir: f64| -> f64 {
-        let mut l = ell;
-        for _ in 0..400 {
-            l *= (dir * 0.01f64).exp();
-            if !(lo..=hi).contains(&l) {
-                return f64::INFINITY;
-            }
-            if c(l) > cmin + delta {
-                return l;
-            }
-        }
-        f64::INFINITY
-    };
-    let (l_lo, l_hi) = (bound(-1.0), bound(1.0));
-    let ell_err = if l_lo.is_finite() && l_hi.is_finite() {
-        0.5 * (l_hi - l_lo)
-    } else {
-        f64::INFINITY
-    };
-    Some(RelaxFit {
-        ell,
-        ell_err,
-        plus,
-        minus,
-        chi2_dof: cmin / dof,
-    })
 }
 
 /// A `name,value,error` numbers file (the figures' machine-readable results).
@@ -353,6 +278,61 @@ impl Numbers {
             .find(|r| r.0 == name)
             .map(|r| Val { v: r.1, e: r.2 })
     }
+    /// The numbers of one figure analysed once per seed, combined: each
+    /// entry's value is the mean over the seeds where it is finite, its
+    /// error the standard error of that mean from the scatter between
+    /// seeds (sd/√n; with one seed, that seed's own error), and an entry
+    /// `NAME_block_err` beside it holds the mean of the seeds' own errors
+    /// (block errors of each run, or the fit errors built on them) when
+    /// any of them is finite and non-zero. Entries are those of the first
+    /// seed, in its order.
+    pub fn combine_seeds(per_seed: &[Numbers]) -> Numbers {
+        let mut out = Numbers::default();
+        let Some(first) = per_seed.first() else {
+            return out;
+        };
+        for (name, v0, e0, note) in &first.rows {
+            let vals: Vec<Val> = per_seed.iter().filter_map(|n| n.get(name)).collect();
+            let finite: Vec<f64> = vals.iter().map(|v| v.v).filter(|v| v.is_finite()).collect();
+            let n = finite.len();
+            let errs: Vec<f64> = vals
+                .iter()
+                .map(|v| v.e)
+                .filter(|e| e.is_finite() && *e > 0.0)
+                .collect();
+            let block = if errs.is_empty() {
+                f64::NAN
+            } else {
+                errs.iter().sum::<f64>() / errs.len() as f64
+            };
+            if per_seed.len() == 1 {
+                out.put(name, *v0, *e0, note);
+                continue;
+            }
+            let mean = if n > 0 {
+                finite.iter().sum::<f64>() / n as f64
+            } else {
+                f64::NAN
+            };
+            let se = crate::observe::blocks::standard_error(finite.iter().copied());
+            out.put(
+                name,
+                mean,
+                se,
+                &format!("{note} [mean of {n} seeds; error: seed scatter sd/sqrt(n)]"),
+            );
+            if block.is_finite() {
+                out.put(
+                    &format!("{name}_block_err"),
+                    block,
+                    0.0,
+                    "mean over seeds of each run's own (block or fit) error",
+                );
+            }
+        }
+        out
+    }
+
     /// Write it.
     pub fn write(&self, path: &Path, comment: &str) -> Result<(), GrainsError> {
         let mut s = String::new();
@@ -432,21 +412,35 @@ pub fn write_columns(
 mod tests {
     use super::*;
 
+    /// Three seeds: the mean, the seed standard error sd/√3, and the mean
+    /// of the seeds' own errors as `NAME_block_err`; a NaN seed is left out.
     #[test]
-    fn relaxation_fit_recovers_ell_with_an_error() {
-        let (a, b, l) = (0.01, 0.004, 4.0);
-        let pts: Vec<_> = (0..21)
-            .map(|k| {
-                let z = -10.0 + k as f64;
-                let g = a * (z / l).exp() + b * (-z / l).exp();
-                let noise = if k % 2 == 0 { 1.0 } else { -1.0 } * 0.02 * g;
-                (z, g + noise, 0.03 * g)
-            })
-            .collect();
-        let f = fit_relaxation(&pts).unwrap();
-        assert!((f.ell - l).abs() < 0.2, "{f:?}");
-        assert!(f.ell_err > 0.0 && f.ell_err < 0.5, "{f:?}");
-        assert!((f.at(0.0) - (a + b)).abs() < 0.05 * (a + b));
-        assert!(fit_relaxation(&pts[..3]).is_none());
+    fn seeds_combine_into_mean_scatter_and_block_error() {
+        let seed = |v: f64, e: f64, w: f64| {
+            let mut n = Numbers::default();
+            n.put("x", v, e, "u");
+            n.put("w", w, 0.0, "");
+            n
+        };
+        let c = Numbers::combine_seeds(&[
+            seed(1.0, 0.1, 5.0),
+            seed(2.0, 0.2, f64::NAN),
+            seed(3.0, 0.3, 7.0),
+        ]);
+        let x = c.get("x").unwrap();
+        assert!((x.v - 2.0).abs() < 1e-12);
+        // sd of (1, 2, 3) is 1
+        assert!((x.e - 1.0 / 3f64.sqrt()).abs() < 1e-12, "{x:?}");
+        assert!((c.get("x_block_err").unwrap().v - 0.2).abs() < 1e-12);
+        let w = c.get("w").unwrap();
+        // sd of (5, 7) is √2, over √2 seeds
+        assert!(
+            (w.v - 6.0).abs() < 1e-12 && (w.e - 1.0).abs() < 1e-12,
+            "{w:?}"
+        );
+        assert!(c.get("w_block_err").is_none());
+        // one seed: unchanged
+        let one = Numbers::combine_seeds(&[seed(1.0, 0.1, 5.0)]);
+        assert_eq!(one.rows, seed(1.0, 0.1, 5.0).rows);
     }
 }

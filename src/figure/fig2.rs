@@ -11,9 +11,7 @@
 
 use super::data::{Numbers, RunData, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
-use super::{
-    FigureName, FigureOptions, FigureOutput, calibration_for, chi_for, figure_dir, run_plan,
-};
+use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
 use crate::observe::fits::interpolate;
 use crate::scenario::{Forcing, Scenario};
@@ -102,194 +100,194 @@ impl MrRun {
 pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
     let cal = calibration_for(opts)?;
     let chi = chi_for(opts)?;
-    let (runs, outcomes) = run_plan(opts, FigureName::Fig2)?;
-    let dir = figure_dir(opts, FigureName::Fig2);
-    let (r, o) = (&runs[0], &outcomes[0]);
-    let h_m = half_height(&r.loaded.scenario).ok_or_else(|| GrainsError::Invalid {
-        origin: r.loaded.origin.clone(),
-        field: "forcing".into(),
-        position: r.loaded.position_of("forcing"),
-        message: "fig2 needs a MicroRheometer forcing".into(),
-    })?;
-    let mu_c = cal.mu_c(r.loaded.scenario.contact.friction);
-    let m = analyse_mr(RunData::read(&o.dir)?, mu_c, h_m).with_theory(&chi);
-    let d = &m.data;
-    let [z0, z1] = m.a.z_b;
-    let mut numbers = Numbers::default();
-    numbers.put("mu_c", mu_c, 0.0, "from the calibration figure");
-    numbers.put("nu", chi.nu, 0.0, "from the ell figure");
-    numbers.put("nu2", chi.nu2, 0.0, "from the ell figure");
-    numbers.put("Y_b", m.y_b.v, m.y_b.e, "");
-    numbers.put("Y_m", m.y_m.v, m.y_m.e, "");
-    numbers.put("H_m", m.h_m, 0.0, "d");
-    numbers.put("H_b", m.h_b, 0.0, "d");
-    numbers.put("gammadot_b", m.a.gammadot_b, 0.0, "sqrt(P/rho)/d");
-    numbers.put(
-        "gammadot_m",
-        m.gammadot_m.v,
-        m.gammadot_m.e,
-        "measured at the centre",
-    );
-    numbers.put(
-        "gammadot_m_step_theory",
-        m.predicted_ratio() * m.a.gammadot_b,
-        0.0,
-        "analytic step solution (full H_b form)",
-    );
-    let z = &d.z;
-    let inside = d.inside(MARGIN);
-    let sel = |v: &[f64]| -> Vec<f64> { inside.iter().map(|&k| v[k]).collect() };
-    let zi = sel(z);
-    let gb = m.a.gammadot_b;
-    let u = d.col("u");
-    let u0 = interpolate(z, &u, 0.0);
-    let gd = d.col("gammadot");
-    let gde = d.col("gammadot_err");
-    let ue = d.col("u_err");
-    let p = d.col("P");
-    let mut panels = vec![
-        Panel {
-            title: "(b) yield parameter".into(),
-            xlabel: "z / d".into(),
-            ylabel: "Y = τ/(μc P)".into(),
-            ..Default::default()
-        },
-        Panel {
-            title: "(c) velocity".into(),
-            xlabel: "z / d".into(),
-            ylabel: "(u − u(0)) / (γdot_b d)".into(),
-            ..Default::default()
-        },
-        Panel {
-            title: "(d) shear rate".into(),
-            xlabel: "z / d".into(),
-            ylabel: "|γdot| / γdot_b".into(),
-            log_y: true,
-            ..Default::default()
-        },
-    ];
-    panels[0].series.push(Series::points(
-        "simulation",
-        zi.clone(),
-        sel(&m.a.y),
-        Some(sel(&m.a.y_err)),
-        0,
-    ));
-    panels[1].series.push(Series::points(
-        "simulation",
-        zi.clone(),
-        sel(&u).iter().map(|v| (v - u0) / gb).collect(),
-        Some(sel(&ue).iter().map(|v| v / gb).collect()),
-        0,
-    ));
-    panels[2].series.push(Series::points(
-        "simulation",
-        zi.clone(),
-        sel(&gd).iter().map(|v| v.abs() / gb).collect(),
-        Some(sel(&gde).iter().map(|v| v / gb).collect()),
-        0,
-    ));
-    let mut cols = vec![
-        zi.clone(),
-        sel(&m.a.y),
-        sel(&u).iter().map(|v| v - u0).collect(),
-        sel(&gd),
-        sel(&gde),
-    ];
-    let mut header = vec!["z", "Y", "u_minus_u0", "gammadot", "gammadot_err"];
-    if z0 < z1 && gb.is_finite() {
-        // the measured Y(z) and P(z) as the imposed fields (linear interpolation)
-        let ya = m.a.y.clone();
-        let yf = |q: f64| interpolate(z, &ya, q).clamp(-0.999, 0.999);
-        let pf = |q: f64| interpolate(z, &p, q);
-        let rho = r.loaded.scenario.grains.density;
-        let dd = r.loaded.scenario.grains.diameter;
-        let i_at = |q: f64| interpolate(z, &gd, q).abs() * dd / (pf(q) / rho).sqrt();
-        let sp = solve_profile(
-            &chi,
-            yf,
-            pf,
-            rho,
-            dd,
-            (z0, z1),
-            (i_at(z0), i_at(z1)),
-            800,
-            (0.0, 0.0),
+    super::per_seed(opts, FigureName::Fig2, |dir, runs, outcomes| {
+        let (r, o) = (&runs[0], &outcomes[0]);
+        let h_m = half_height(&r.loaded.scenario).ok_or_else(|| GrainsError::Invalid {
+            origin: r.loaded.origin.clone(),
+            field: "forcing".into(),
+            position: r.loaded.position_of("forcing"),
+            message: "fig2 needs a MicroRheometer forcing".into(),
+        })?;
+        let mu_c = cal.mu_c(r.loaded.scenario.contact.friction);
+        let m = analyse_mr(RunData::read(&o.dir)?, mu_c, h_m).with_theory(&chi);
+        let d = &m.data;
+        let [z0, z1] = m.a.z_b;
+        let mut numbers = Numbers::default();
+        numbers.put("mu_c", mu_c, 0.0, "from the calibration figure");
+        numbers.put("nu", chi.nu, 0.0, "from the ell figure");
+        numbers.put("nu2", chi.nu2, 0.0, "from the ell figure");
+        numbers.put("Y_b", m.y_b.v, m.y_b.e, "");
+        numbers.put("Y_m", m.y_m.v, m.y_m.e, "");
+        numbers.put("H_m", m.h_m, 0.0, "d");
+        numbers.put("H_b", m.h_b, 0.0, "d");
+        numbers.put("gammadot_b", m.a.gammadot_b, 0.0, "sqrt(P/rho)/d");
+        numbers.put(
+            "gammadot_m",
+            m.gammadot_m.v,
+            m.gammadot_m.e,
+            "measured at the centre",
         );
         numbers.put(
-            "gammadot_m_solver",
-            interpolate(&sp.z, &sp.gammadot, 0.0),
+            "gammadot_m_step_theory",
+            m.predicted_ratio() * m.a.gammadot_b,
             0.0,
-            "1D solver on the measured Y(z)",
+            "analytic step solution (full H_b form)",
         );
-        panels[0].series.push(Series::line(
-            "imposed Y(z) used by the theory",
-            sp.z.clone(),
-            sp.z.iter().map(|&q| yf(q)).collect(),
-            Style::Line,
-            1,
+        let z = &d.z;
+        let inside = d.inside(MARGIN);
+        let sel = |v: &[f64]| -> Vec<f64> { inside.iter().map(|&k| v[k]).collect() };
+        let zi = sel(z);
+        let gb = m.a.gammadot_b;
+        let u = d.col("u");
+        let u0 = interpolate(z, &u, 0.0);
+        let gd = d.col("gammadot");
+        let gde = d.col("gammadot_err");
+        let ue = d.col("u_err");
+        let p = d.col("P");
+        let mut panels = vec![
+            Panel {
+                title: "(b) yield parameter".into(),
+                xlabel: "z / d".into(),
+                ylabel: "Y = τ/(μc P)".into(),
+                ..Default::default()
+            },
+            Panel {
+                title: "(c) velocity".into(),
+                xlabel: "z / d".into(),
+                ylabel: "(u − u(0)) / (γdot_b d)".into(),
+                ..Default::default()
+            },
+            Panel {
+                title: "(d) shear rate".into(),
+                xlabel: "z / d".into(),
+                ylabel: "|γdot| / γdot_b".into(),
+                log_y: true,
+                ..Default::default()
+            },
+        ];
+        panels[0].series.push(Series::points(
+            "simulation",
+            zi.clone(),
+            sel(&m.a.y),
+            Some(sel(&m.a.y_err)),
+            0,
         ));
-        panels[1].series.push(Series::line(
-            "non-local theory (no adjustable parameter)",
-            sp.z.clone(),
-            sp.u.iter().map(|v| v / gb).collect(),
-            Style::Line,
-            1,
+        panels[1].series.push(Series::points(
+            "simulation",
+            zi.clone(),
+            sel(&u).iter().map(|v| (v - u0) / gb).collect(),
+            Some(sel(&ue).iter().map(|v| v / gb).collect()),
+            0,
         ));
-        panels[2].series.push(Series::line(
-            "non-local theory (no adjustable parameter)",
-            sp.z.clone(),
-            sp.gammadot.iter().map(|v| v.abs() / gb).collect(),
-            Style::Line,
-            1,
+        panels[2].series.push(Series::points(
+            "simulation",
+            zi.clone(),
+            sel(&gd).iter().map(|v| v.abs() / gb).collect(),
+            Some(sel(&gde).iter().map(|v| v / gb).collect()),
+            0,
         ));
-        // theory on the data grid, for the CSV
-        let on = |v: &[f64]| -> Vec<f64> {
-            zi.iter()
-                .map(|&q| {
-                    if q >= z0 && q <= z1 {
-                        interpolate(&sp.z, v, q)
-                    } else {
-                        f64::NAN
-                    }
-                })
-                .collect()
-        };
-        cols.push(on(&sp.u));
-        cols.push(on(&sp.gammadot));
-        header.push("u_theory");
-        header.push("gammadot_theory");
-        // relative misfit of the predicted shear rate in the bulk, in data error bars
-        let (mut s2, mut n) = (0.0, 0.0);
-        for (k, &q) in zi.iter().enumerate() {
-            let (g, e, t) = (cols[3][k], cols[4][k], cols[6][k]);
-            if q > z0 + 1.0 && q < z1 - 1.0 && g.is_finite() && t.is_finite() && e > 0.0 {
-                s2 += ((g - t) / e).powi(2);
-                n += 1.0;
+        let mut cols = vec![
+            zi.clone(),
+            sel(&m.a.y),
+            sel(&u).iter().map(|v| v - u0).collect(),
+            sel(&gd),
+            sel(&gde),
+        ];
+        let mut header = vec!["z", "Y", "u_minus_u0", "gammadot", "gammadot_err"];
+        if z0 < z1 && gb.is_finite() {
+            // the measured Y(z) and P(z) as the imposed fields (linear interpolation)
+            let ya = m.a.y.clone();
+            let yf = |q: f64| interpolate(z, &ya, q).clamp(-0.999, 0.999);
+            let pf = |q: f64| interpolate(z, &p, q);
+            let rho = r.loaded.scenario.grains.density;
+            let dd = r.loaded.scenario.grains.diameter;
+            let i_at = |q: f64| interpolate(z, &gd, q).abs() * dd / (pf(q) / rho).sqrt();
+            let sp = solve_profile(
+                &chi,
+                yf,
+                pf,
+                rho,
+                dd,
+                (z0, z1),
+                (i_at(z0), i_at(z1)),
+                800,
+                (0.0, 0.0),
+            );
+            numbers.put(
+                "gammadot_m_solver",
+                interpolate(&sp.z, &sp.gammadot, 0.0),
+                0.0,
+                "1D solver on the measured Y(z)",
+            );
+            panels[0].series.push(Series::line(
+                "imposed Y(z) used by the theory",
+                sp.z.clone(),
+                sp.z.iter().map(|&q| yf(q)).collect(),
+                Style::Line,
+                1,
+            ));
+            panels[1].series.push(Series::line(
+                "non-local theory (no adjustable parameter)",
+                sp.z.clone(),
+                sp.u.iter().map(|v| v / gb).collect(),
+                Style::Line,
+                1,
+            ));
+            panels[2].series.push(Series::line(
+                "non-local theory (no adjustable parameter)",
+                sp.z.clone(),
+                sp.gammadot.iter().map(|v| v.abs() / gb).collect(),
+                Style::Line,
+                1,
+            ));
+            // theory on the data grid, for the CSV
+            let on = |v: &[f64]| -> Vec<f64> {
+                zi.iter()
+                    .map(|&q| {
+                        if q >= z0 && q <= z1 {
+                            interpolate(&sp.z, v, q)
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect()
+            };
+            cols.push(on(&sp.u));
+            cols.push(on(&sp.gammadot));
+            header.push("u_theory");
+            header.push("gammadot_theory");
+            // relative misfit of the predicted shear rate in the bulk, in data error bars
+            let (mut s2, mut n) = (0.0, 0.0);
+            for (k, &q) in zi.iter().enumerate() {
+                let (g, e, t) = (cols[3][k], cols[4][k], cols[6][k]);
+                if q > z0 + 1.0 && q < z1 - 1.0 && g.is_finite() && t.is_finite() && e > 0.0 {
+                    s2 += ((g - t) / e).powi(2);
+                    n += 1.0;
+                }
             }
+            numbers.put(
+                "theory_chi2_per_bin",
+                s2 / n,
+                0.0,
+                "(data - theory)^2/err^2, bulk bins",
+            );
         }
-        numbers.put(
-            "theory_chi2_per_bin",
-            s2 / n,
-            0.0,
-            "(data - theory)^2/err^2, bulk bins",
-        );
-    }
-    let csv = dir.join("fig2.csv");
-    write_columns(
-        &csv,
-        "micro-rheometer profiles: z in d, Y, u - u(0) in sqrt(P/rho), gammadot in sqrt(P/rho)/d; theory = 1D solver",
-        &header,
-        &cols,
-    )?;
-    let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
-    FigureOutput::finish(
-        dir,
-        FigureName::Fig2,
-        &panels,
-        (3, (1500, 520)),
-        vec![csv],
-        numbers,
-        outcomes,
-    )
+        let csv = dir.join("fig2.csv");
+        write_columns(
+            &csv,
+            "micro-rheometer profiles: z in d, Y, u - u(0) in sqrt(P/rho), gammadot in sqrt(P/rho)/d; theory = 1D solver",
+            &header,
+            &cols,
+        )?;
+        let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
+        FigureOutput::finish(
+            dir,
+            FigureName::Fig2,
+            &panels,
+            (3, (1500, 520)),
+            vec![csv],
+            numbers,
+            outcomes,
+        )
+    })
 }

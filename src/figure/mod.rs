@@ -17,6 +17,12 @@
 //! with `--calibration DIR` they are read from the tree `DIR` instead
 //! (an error if missing there). `fig1`, `ell`, `fig2` and `fig3` need μ_c;
 //! `fig2` and `fig3` also need ν; `calibration` and `fig4` need nothing.
+//!
+//! Seeds: a point set with `seeds: n` runs every point n times; the figure
+//! is analysed per seed ([`per_seed`]) and `NAME_numbers.csv` holds, for
+//! each number, the mean over seeds with the standard error from the
+//! scatter between seeds, and `NAME_block_err` the mean of the seeds' own
+//! (block-averaging) errors.
 
 pub mod calibration;
 pub mod data;
@@ -218,6 +224,58 @@ pub(crate) fn run_plan(
     let root = figure_dir(opts, name).join("runs");
     let out = runner::run_all(name.name(), &runs, &root, opts.jobs, opts.log.clone())?;
     Ok((runs, out))
+}
+
+/// Run a figure's point set and analyse it once per seed: `build(dir,
+/// runs, outcomes)` gets the runs of one seed index (in plan order) and
+/// draws into `dir` — the figure's folder for seed 0, `seed_K/` inside it
+/// for seed K. The output is seed 0's drawing with the numbers of every
+/// seed combined ([`Numbers::combine_seeds`]: mean, seed scatter,
+/// `NAME_block_err`) and every run.
+pub(crate) fn per_seed<F>(
+    opts: &FigureOptions,
+    name: FigureName,
+    mut build: F,
+) -> Result<FigureOutput, GrainsError>
+where
+    F: FnMut(PathBuf, &[plan::PlannedRun], Vec<RunOutcome>) -> Result<FigureOutput, GrainsError>,
+{
+    let (runs, outcomes) = run_plan(opts, name)?;
+    let dir = figure_dir(opts, name);
+    let seeds = runs.iter().map(|r| r.seed_index + 1).max().unwrap_or(1);
+    let mut outs: Vec<FigureOutput> = Vec::new();
+    for k in 0..seeds {
+        let (r, o): (Vec<_>, Vec<_>) = runs
+            .iter()
+            .zip(&outcomes)
+            .filter(|(r, _)| r.seed_index == k)
+            .map(|(r, o)| (r.clone(), o.clone()))
+            .unzip();
+        let d = if k == 0 {
+            dir.clone()
+        } else {
+            dir.join(format!("seed_{k}"))
+        };
+        std::fs::create_dir_all(&d).map_err(|e| GrainsError::Io {
+            message: format!("cannot create the figure folder: {e}"),
+            path: d.display().to_string(),
+        })?;
+        outs.push(build(d, &r, o)?);
+    }
+    let per: Vec<Numbers> = outs.iter().map(|o| o.numbers.clone()).collect();
+    let mut numbers = Numbers::combine_seeds(&per);
+    numbers.put(
+        "seeds",
+        seeds as f64,
+        0.0,
+        "independent runs of every point",
+    );
+    let first = outs.swap_remove(0);
+    Ok(FigureOutput {
+        numbers,
+        runs: outcomes,
+        ..first
+    })
 }
 
 fn need(opts: &FigureOptions, dep: FigureName, key: &str) -> Result<Numbers, GrainsError> {

@@ -12,8 +12,16 @@
 //!          set: (buffer_amplitude: 0.35), tags: {"group": 1.0}),
 //!     ],
 //!     quick_runs: None, // a different list for --quick, when given
+//!     seeds: 3,         // independent runs of every point (default 1)
+//!     quick_seeds: 2,   // the same with --quick (default: `seeds`)
 //! )
 //! ```
+//!
+//! With `seeds: n > 1` every point runs n times, with the scenario's seed
+//! (after the overrides) plus 0, 1, …, n − 1, into the folders `RUN_s0`,
+//! `RUN_s1`, … (`RUN` alone with one seed); the figure is analysed once
+//! per seed and its numbers are the mean over seeds with the seed scatter
+//! (see [`super::per_seed`]).
 
 use crate::error::{GrainsError, Position};
 use crate::scenario::{Forcing, LoadedScenario, Observable, locate_field, ron_options};
@@ -107,6 +115,12 @@ pub struct Plan {
     /// The runs with `--quick`, when different from `runs`.
     #[serde(default)]
     pub quick_runs: Option<Vec<RunDef>>,
+    /// Independent runs (seeds) of every point (default 1).
+    #[serde(default)]
+    pub seeds: Option<usize>,
+    /// Seeds with `--quick` (default: `seeds`).
+    #[serde(default)]
+    pub quick_seeds: Option<usize>,
 }
 
 /// A run ready to go: its definition and its validated scenario.
@@ -114,8 +128,13 @@ pub struct Plan {
 pub struct PlannedRun {
     /// The definition.
     pub def: RunDef,
-    /// The scenario with the overrides applied (named `FIGURE_RUN` when any is set).
+    /// The scenario with the overrides applied (named `FIGURE_RUN` when any
+    /// is set, `FIGURE_RUN_sK` for seed K > 0 of several).
     pub loaded: LoadedScenario,
+    /// Which of the point's seeds (0-based; the scenario's seed plus this).
+    pub seed_index: usize,
+    /// The run's folder under `runs/`: the name, or `NAME_sK` with several seeds.
+    pub folder: String,
 }
 
 fn invalid(origin: &Path, field: String, position: Position, message: String) -> GrainsError {
@@ -159,6 +178,18 @@ impl Plan {
                 key.into(),
                 locate_field(src, key),
                 "needs at least one run".into(),
+            ));
+        }
+        let (seeds, seeds_key) = match (self.quick_seeds, quick) {
+            (Some(n), true) => (n, "quick_seeds"),
+            _ => (self.seeds.unwrap_or(1), "seeds"),
+        };
+        if !(1..=1000).contains(&seeds) {
+            return Err(invalid(
+                path,
+                seeds_key.into(),
+                locate_field(src, seeds_key),
+                format!("must be between 1 and 1000, got {seeds}"),
             ));
         }
         let base = path.parent().unwrap_or(Path::new("."));
@@ -215,10 +246,27 @@ impl Plan {
                     invalid(path, format!("{key}[{k}].set.{field}"), pos, message)
                 },
             )?;
-            out.push(PlannedRun {
-                def: def.clone(),
-                loaded: l,
-            });
+            for k in 0..seeds {
+                let (loaded, folder) = if seeds == 1 {
+                    (l.clone(), def.name.clone())
+                } else {
+                    let folder = format!("{}_s{k}", def.name);
+                    let reseed = Overrides {
+                        seed: Some(l.scenario.seed.wrapping_add(k as u64)),
+                        ..Default::default()
+                    };
+                    let name = format!("{}_{folder}", self.figure);
+                    let r = apply(&l, &reseed, &name, &origin)
+                        .map_err(|(f, m)| invalid(path, seeds_key.into(), here(&f), m))?;
+                    (r, folder)
+                };
+                out.push(PlannedRun {
+                    def: def.clone(),
+                    loaded,
+                    seed_index: k,
+                    folder,
+                });
+            }
         }
         Ok(out)
     }
@@ -404,5 +452,57 @@ mod tests {
         }
         .then(&set);
         assert_eq!((q.count, q.strain), (Some(150), Some(2.0)));
+    }
+
+    /// `seeds: 3` runs each point three times, seeds base + 0, 1, 2, in
+    /// folders `NAME_sK`; `quick_seeds` applies with `--quick`; 0 seeds is
+    /// an error naming the field and its line.
+    #[test]
+    fn seeds_multiply_the_runs_into_their_own_folders() {
+        let dir = std::env::temp_dir().join(format!("grains_plan_seeds_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("s.ron"),
+            r#"(name: "s", seed: 40, grains: (count: 100), cell: (width: 10.0))"#,
+        )
+        .unwrap();
+        let plan = |text: &str| {
+            let path = dir.join("p.ron");
+            std::fs::write(&path, text).unwrap();
+            let (p, src) = Plan::load(&path).unwrap();
+            (p, src, path)
+        };
+        let (p, src, path) = plan(
+            "(figure: \"ell\", seeds: 3, quick_seeds: 2,\n runs: [(name: \"a\", scenario: \"s.ron\"), (name: \"b\", scenario: \"s.ron\", set: (seed: 7))])",
+        );
+        let full = p.planned(&path, &src, false).unwrap();
+        let got: Vec<(String, u64, usize)> = full
+            .iter()
+            .map(|r| (r.folder.clone(), r.loaded.scenario.seed, r.seed_index))
+            .collect();
+        let want: Vec<(String, u64, usize)> = [
+            ("a_s0", 40, 0),
+            ("a_s1", 41, 1),
+            ("a_s2", 42, 2),
+            ("b_s0", 7, 0),
+            ("b_s1", 8, 1),
+            ("b_s2", 9, 2),
+        ]
+        .iter()
+        .map(|&(f, s, k)| (f.to_string(), s, k))
+        .collect();
+        assert_eq!(got, want);
+        assert_eq!(full[4].loaded.scenario.name, "ell_b_s1");
+        assert_eq!(p.planned(&path, &src, true).unwrap().len(), 4);
+        let (p, src, path) = plan("(figure: \"ell\", runs: [(name: \"a\", scenario: \"s.ron\")])");
+        let one = p.planned(&path, &src, false).unwrap();
+        assert_eq!((one.len(), one[0].folder.as_str()), (1, "a"));
+        assert_eq!(one[0].loaded.scenario.seed, 40);
+        let (p, src, path) =
+            plan("(figure: \"ell\",\n seeds: 0,\n runs: [(name: \"a\", scenario: \"s.ron\")])");
+        let e = p.planned(&path, &src, false).unwrap_err();
+        assert_eq!(e.field(), Some("seeds"), "{e}");
+        assert!(e.to_string().contains(":2:"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

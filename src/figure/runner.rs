@@ -1,6 +1,6 @@
 //! A figure's runs go through `grains sweep` ([`crate::sweep`]): the point
 //! set becomes a programmatic [`Sweep`] (one point per run, labelled by the
-//! run's name, its overrides as the results table's leading columns), run
+//! run's folder name — the point's name, with `_sK` for seed K of several —, its overrides as the results table's leading columns), run
 //! `jobs` at a time into `OUT/NAME/runs/RUN/` with the sweep's resume (a
 //! folder holding a completed run of the same scenario is skipped) and its
 //! `results.csv`. A point that does not complete is an error naming it.
@@ -14,7 +14,7 @@ use std::sync::Arc;
 /// What one run cost and where its folder is.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
-    /// The run's name.
+    /// The run's folder name (see [`PlannedRun::folder`]).
     pub name: String,
     /// Its folder.
     pub dir: PathBuf,
@@ -37,7 +37,7 @@ pub fn sweep_of(name: &str, runs: &[PlannedRun]) -> Result<Sweep, GrainsError> {
         .map(|r| {
             let set = ron::to_string(&r.def.set).unwrap_or_default();
             SweepPoint::new(
-                r.def.name.clone(),
+                r.folder.clone(),
                 vec![("set".to_string(), set)],
                 r.loaded.clone(),
             )
@@ -64,7 +64,7 @@ pub fn run_all(
     crate::sweep::run(&sweep, root, &opts)?;
     runs.iter()
         .map(|r| {
-            let dir = root.join(&r.def.name);
+            let dir = root.join(&r.folder);
             let m = meta(&dir);
             let status = m
                 .as_ref()
@@ -78,7 +78,7 @@ pub fn run_all(
                 return Err(GrainsError::Halted {
                     message: format!(
                         "run `{}` ({}) ended `{status}` {why} (see {}/results.csv)",
-                        r.def.name,
+                        r.folder,
                         dir.display(),
                         root.display()
                     ),
@@ -87,7 +87,7 @@ pub fn run_all(
             let m = m.unwrap_or_default();
             let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
             Ok(RunOutcome {
-                name: r.def.name.clone(),
+                name: r.folder.clone(),
                 dir,
                 wall_seconds: f("wall_seconds"),
                 particle_steps: f("n_grains") * f("steps"),
