@@ -583,7 +583,7 @@ impl ShearRateField {
         let (a, b, len) = self.summary();
         let mut s = head.clone();
         s.push_str(&format!(
-            "# errors: standard error of block means, blocks of {len} samples\nname,value,error,unit\n"
+            "# errors: standard error of block means, blocks of {len} samples (chosen by the blocking analysis)\nname,value,error,unit\n"
         ));
         s.push_str(&format!(
             "mean,{:.8e},{:.3e},sqrt(P/rho)/d\nsd,{:.8e},{:.3e},sqrt(P/rho)/d\ngammadot_ref,{:.8e},0,sqrt(P/rho)/d\n",

@@ -102,7 +102,7 @@ pub const PROFILE_COLUMNS: [(&str, &str); 26] = [
 ];
 
 /// Names and units of the scalars, in output order.
-pub const SCALARS: [(&str, &str); 13] = [
+pub const SCALARS: [(&str, &str); 14] = [
     ("half_gap", "d"),
     ("gammadot_m", "sqrt(P/rho)/d"),
     ("z_b_bottom", "d"),
@@ -116,6 +116,7 @@ pub const SCALARS: [(&str, &str); 13] = [
     ("Z_mean", "contacts/grain"),
     ("zeta_mean", "-"),
     ("P_mean", "P"),
+    ("tau_mean", "P"),
 ];
 
 /// Search range of ℓ in d (the fit's lower bound is far below a grain,
@@ -205,6 +206,12 @@ pub struct RheologyResult {
     pub profiles: Vec<Vec<Estimate>>,
     /// Each scalar (named as in [`SCALARS`]).
     pub scalars: Vec<Estimate>,
+    /// For each scalar, whether the blocking analysis found the plateau of
+    /// its error (`false`: blocks not decorrelated, the error a lower bound;
+    /// also `false` for ℓ, whose error comes from its fit). A plateau only
+    /// speaks for fluctuations faster than the run: differences between
+    /// packings that outlast it show only in the scatter between seeds.
+    pub decorrelated: Vec<bool>,
     /// Samples in total.
     pub samples: u64,
     /// Samples per block.
@@ -532,6 +539,7 @@ impl Rheology {
             mean_in(&cols[15], &grains),
             mean_in(&cols[18], &contacts),
             mean_in(&cols[11], &|_| 1.0),
+            mean_in(&cols[12], &|_| 1.0),
         ];
         let mut v: Vec<f64> = cols.into_iter().flatten().collect();
         v.extend_from_slice(&scal);
@@ -541,11 +549,12 @@ impl Rheology {
     /// Profiles and scalars with their block-averaging errors.
     pub fn result(&self) -> RheologyResult {
         let nb = self.nbins;
-        let est = if nb > 0 {
-            self.blocks.estimate(|s, n| self.derive(s, n))
+        let flagged = if nb > 0 {
+            self.blocks.estimate_flagged(|s, n| self.derive(s, n))
         } else {
             Vec::new()
         };
+        let est: Vec<Estimate> = flagged.iter().map(|e| e.0).collect();
         let nprof = PROFILE_COLUMNS.len();
         let profiles: Vec<Vec<Estimate>> = (0..nprof)
             .map(|c| est.get(c * nb..(c + 1) * nb).unwrap_or(&[]).to_vec())
@@ -558,6 +567,9 @@ impl Rheology {
                 })
             })
             .collect();
+        let decorrelated: Vec<bool> = (0..SCALARS.len())
+            .map(|k| flagged.get(nprof * nb + k).is_some_and(|e| e.1))
+            .collect();
         if nb > 0 {
             self.fit_ell(&profiles, &mut scalars);
         }
@@ -565,6 +577,7 @@ impl Rheology {
             z: self.z(),
             profiles,
             scalars,
+            decorrelated,
             samples: self.blocks.total_n,
             block_len: self.blocks.block_len,
             n_blocks: self.blocks.done.len(),
@@ -622,7 +635,7 @@ impl Rheology {
         let r = self.result();
         let head = format!(
             "# time-averaged over the measurement, z from the cell centre; sampled every {} steps, {} samples\n\
-             # errors: standard error of {} block means of {} samples each (block averaging)\n\
+             # errors: blocking analysis (Flyvbjerg-Petersen) over {} finest blocks of {} samples each and their pairwise mergers; ell: chi2 profile of the weighted fit\n\
              # stress compressive-positive, P = sigma_zz, tau = -sigma_xz; f = body-force density\n\
              # Z counts mobile-mobile and mobile-wall contacts per mobile grain; _nr: without rattlers \
              (fewer than {} contacts, iterated); zeta: sliding fraction (|f_t| >= (1-{:e}) mu_p f_n)\n\
@@ -654,14 +667,20 @@ impl Rheology {
         let io = |e: std::io::Error| e.to_string();
         write_atomic(&dir.join("rheology.csv"), &s).map_err(io)?;
         let mut t = head;
-        t.push_str("# units of each value are in the unit column\nname,value,error,unit\n");
+        t.push_str(
+            "# units of each value are in the unit column; decorrelated = 1 when the blocking analysis \
+             found the plateau of the error, 0 when blocks are not decorrelated (the error is a lower bound)\n\
+             name,value,error,unit,decorrelated\n",
+        );
         for (k, (n, u)) in SCALARS.iter().enumerate() {
             t.push_str(&format!(
-                "{n},{:.8e},{:.3e},{u}\n",
-                r.scalars[k].value, r.scalars[k].error
+                "{n},{:.8e},{:.3e},{u},{}\n",
+                r.scalars[k].value,
+                r.scalars[k].error,
+                u8::from(r.decorrelated[k])
             ));
         }
-        t.push_str(&format!("mu_c,{:e},0,-\n", self.mu_c.unwrap_or(f64::NAN)));
+        t.push_str(&format!("mu_c,{:e},0,-,\n", self.mu_c.unwrap_or(f64::NAN)));
         write_atomic(&dir.join("rheology_scalars.csv"), &t).map_err(io)?;
         self.plots(&r, dir)
     }

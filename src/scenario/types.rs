@@ -552,8 +552,10 @@ pub struct RheologySpec {
     pub every: u64,
     /// Bin width in z, in d.
     pub bin_width: f64,
-    /// Block averaging keeps between `blocks` and `2·blocks − 1` blocks of
-    /// equal length (the length doubles as the run goes).
+    /// Block averaging keeps between `blocks` and `2·blocks − 1` finest
+    /// blocks of equal length (the length doubles as the run goes); the
+    /// error comes from the blocking analysis over their pairwise mergers
+    /// (`observe::blocks`), which needs `blocks` ≥ 16 to have a choice.
     pub blocks: usize,
     /// Critical (dynamical) friction μ_c of Y = τ/(μ_c P); `None` leaves Y,
     /// γ̇_b and the relaxation fit out.
@@ -577,7 +579,7 @@ impl Default for RheologySpec {
         Self {
             every: 20,
             bin_width: 1.0,
-            blocks: 10,
+            blocks: 64,
             mu_c: None,
             mu_c_file: None,
             smoothing: 1.0,
