@@ -390,7 +390,7 @@ pub fn plan_cost(
         .map(|r| {
             let d = &r.loaded.derived;
             (
-                r.def.name.clone(),
+                r.folder.clone(),
                 r.loaded.scenario.grains.count,
                 d.shear_steps_estimate,
                 d.prepare_steps_max,
