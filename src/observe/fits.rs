@@ -146,7 +146,7 @@ impl RelaxationFit {
 
     /// χ²/dof above [`POOR_CHI2_DOF`].
     pub fn poor(&self) -> bool {
-        !(self.chi2_dof <= POOR_CHI2_DOF)
+        self.chi2_dof.is_nan() || self.chi2_dof > POOR_CHI2_DOF
     }
 }
 
@@ -184,7 +184,7 @@ pub fn fit_exp_relaxation(
             my += w * f * y;
         }
         let det = pp * mm - pm * pm;
-        if !(det.abs() > 1e-14 * pp * mm) {
+        if det.is_nan() || det.abs() <= 1e-14 * pp * mm {
             return None;
         }
         let (a, b) = ((py * mm - my * pm) / det, (my * pp - py * pm) / det);

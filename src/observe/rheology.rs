@@ -598,7 +598,7 @@ impl Rheology {
             scalars[at("z_b_bottom")].value,
             scalars[at("z_b_top")].value,
         );
-        if !(z0 < z1) {
+        if z0.is_nan() || z1.is_nan() || z0 >= z1 {
             return;
         }
         let gd = &profiles[PROFILE_COLUMNS
