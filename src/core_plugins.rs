@@ -57,9 +57,6 @@ impl SimPlugin for FrictionlessContactPlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         if self.0 {
-            b.world
-                .resource_mut::<crate::broad_phase::NeighborList>()
-                .keep_overlap = true;
             b.add_system(StepSet::Contacts, contact_energy_system::<false>);
         } else {
             b.add_system(StepSet::Contacts, contact_system::<false>);
@@ -80,9 +77,6 @@ impl SimPlugin for FrictionalContactPlugin {
             .resource_mut::<crate::broad_phase::NeighborList>()
             .keep_history = true;
         if self.0 {
-            b.world
-                .resource_mut::<crate::broad_phase::NeighborList>()
-                .keep_overlap = true;
             b.add_system(StepSet::Contacts, contact_energy_system::<true>);
         } else {
             b.add_system(StepSet::Contacts, contact_system::<true>);

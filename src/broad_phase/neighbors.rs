@@ -20,9 +20,8 @@ pub struct Pair {
 }
 
 /// The force a pair exerted this step: what the gather reads, kept apart
-/// from the pair's contact state (`NeighborList::state`) and overlap
-/// (`NeighborList::overlap`) so the gather streams 24 bytes per pair. An
-/// open pair's force is zero.
+/// from the pair's contact state (`NeighborList::state`) so the gather
+/// streams 24 bytes per pair. An open pair's force is zero.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairForce {
     /// Force on `i` (the force on `j` is its opposite).
@@ -44,10 +43,6 @@ struct Carry {
     row: Vec<u32>,
     j: Vec<u32>,
     state: Vec<u8>,
-    /// Force and overlap: carried only when the overlap is kept (energy
-    /// accounting needs the previous step's; the plain kernel reads neither).
-    out: Vec<PairForce>,
-    overlap: Vec<f64>,
     hist: Vec<DVec2>,
 }
 
@@ -65,9 +60,6 @@ pub struct NeighborList {
     pub damp_prefactor: f64,
     /// Carry tangential history across rebuilds (frictional law only).
     pub keep_history: bool,
-    /// Keep each pair's overlap of the last step (the energy-accounting
-    /// kernel needs it; the plain kernel neither reads nor writes it).
-    pub keep_overlap: bool,
     /// Candidate pairs, sorted by `i`.
     pub pairs: Vec<Pair>,
     /// Tangential spring elongation of each pair (frictional law only).
@@ -76,9 +68,6 @@ pub struct NeighborList {
     pub out: Vec<PairForce>,
     /// Contact state of each pair: [`OPEN`], [`STICKING`] or [`SLIDING`].
     pub state: Vec<u8>,
-    /// Overlap δ of each pair at the last step (signed separation −gap for
-    /// open pairs), only when `keep_overlap`; empty otherwise.
-    pub overlap: Vec<f64>,
     /// `row_start[i]..row_start[i+1]` are the pairs whose first slot is `i`.
     pub row_start: Vec<u32>,
     /// `rev_start[j]..rev_start[j+1]` index `rev_pair`: the pairs whose second slot is `j`.
@@ -91,8 +80,14 @@ pub struct NeighborList {
     pub builds: u64,
     /// Force a rebuild at the next broad-phase run.
     pub dirty: bool,
-    /// Per-chunk energy sums of the contact kernel (reused every step).
-    pub chunk_energy: Vec<crate::contact::ContactEnergy>,
+    /// Per-chunk energy sums of the energy-accounting contact kernel
+    /// (reused every step; empty for the plain kernel).
+    pub chunk_energy: Vec<crate::contact::ChunkEnergy>,
+    /// Each grain's total contact force and torque (`f`, and the torque
+    /// itself in `t`) of the last step, by slot: the energy-accounting
+    /// kernel's trapezoidal contact work needs the previous step's. Empty
+    /// for the plain kernel; re-ordered with the store at every rebuild.
+    pub grain_contact: Vec<PairForce>,
 }
 
 impl NeighborList {
@@ -149,6 +144,12 @@ impl NeighborList {
         self.grid.layout(&store.pos, store.width, reach);
         let perm = self.grid.sort(&store.pos);
         store.permute(&perm);
+        if self.grain_contact.len() == n {
+            let old = std::mem::take(&mut self.grain_contact);
+            self.grain_contact = perm.iter().map(|&p| old[p as usize]).collect();
+        } else {
+            self.grain_contact.clear();
+        }
 
         // the old list's contacts (open pairs carry nothing: their output
         // and spring are zero), in old slots, for the transfer; the list's
@@ -207,16 +208,12 @@ impl NeighborList {
         self.out.resize(np, PairForce::default());
         self.state.clear();
         self.state.resize(np, OPEN);
-        self.overlap.clear();
-        if self.keep_overlap {
-            self.overlap.resize(np, 0.0);
-        }
         self.hist.clear();
         if self.keep_history {
             self.hist.resize(np, DVec2::ZERO);
         }
-        // carry each surviving contact's history and last kernel output over
-        // (the energy budget needs the previous overlap and force)
+        // carry each surviving contact's state and history over (its force
+        // is written by the next kernel before anything reads it)
         if let Some(c) = &carry {
             for (k, p) in self.pairs.iter().enumerate() {
                 let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
@@ -229,16 +226,6 @@ impl NeighborList {
                 for q in s..e {
                     if c.j[q] as usize == hi {
                         self.state[k] = c.state[q];
-                        if !c.out.is_empty() {
-                            let mut o = c.out[q];
-                            // the force flips with the orientation (the
-                            // torque coefficient does not)
-                            o.f *= sign;
-                            self.out[k] = o;
-                        }
-                        if self.keep_overlap && !c.overlap.is_empty() {
-                            self.overlap[k] = c.overlap[q];
-                        }
                         if self.keep_history && !c.hist.is_empty() {
                             self.hist[k] = sign * c.hist[q];
                         }
@@ -275,9 +262,8 @@ impl NeighborList {
     }
 
     /// The pairs of the current list in contact (`state != OPEN`), grouped
-    /// by first slot, with their state and spring (and force and overlap
-    /// when the overlap is kept); `None` when there is no list for `n` slots
-    /// to carry over.
+    /// by first slot, with their state and spring; `None` when there is no
+    /// list for `n` slots to carry over.
     fn take_contacts(&self, n: usize) -> Option<Carry> {
         if self.pairs.is_empty()
             || self.row_start.len() != n + 1
@@ -286,17 +272,12 @@ impl NeighborList {
             return None;
         }
         let with_hist = self.keep_history && self.hist.len() == self.pairs.len();
-        let with_energy = self.keep_overlap
-            && self.overlap.len() == self.pairs.len()
-            && self.out.len() == self.pairs.len();
         let nc = self.state.iter().filter(|&&s| s != OPEN).count();
         let cap = |on: bool| if on { nc } else { 0 };
         let mut c = Carry {
             row: Vec::with_capacity(n + 1),
             j: Vec::with_capacity(nc),
             state: Vec::with_capacity(nc),
-            out: Vec::with_capacity(cap(with_energy)),
-            overlap: Vec::with_capacity(cap(with_energy)),
             hist: Vec::with_capacity(cap(with_hist)),
         };
         c.row.push(0);
@@ -305,10 +286,6 @@ impl NeighborList {
                 if self.state[q] != OPEN {
                     c.j.push(self.pairs[q].j);
                     c.state.push(self.state[q]);
-                    if with_energy {
-                        c.out.push(self.out[q]);
-                        c.overlap.push(self.overlap[q]);
-                    }
                     if with_hist {
                         c.hist.push(self.hist[q]);
                     }

@@ -32,25 +32,39 @@ fn perp(n: DVec2) -> DVec2 {
 /// normal and tangential springs, energy dissipated by the normal force
 /// (dashpot, and the spring energy lost when the no-tension cut applies),
 /// and energy dissipated by Coulomb sliding.
+///
+/// Each pair's exact discrete dissipation over a step is the trapezoidal
+/// work of its force and torques on the actual step displacements less the
+/// change of its stored energy. Summed over pairs, the work is the work of
+/// each grain's total contact force and torque (trapezoidal between the
+/// last step's and this step's) on that grain's displacement and rotation,
+/// and the stored energies telescope to the change of the total: so the
+/// kernel needs no per-pair bookkeeping beyond the spring energy and the
+/// slip losses it already has in registers (see `docs/performance.md`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactEnergy {
     /// Σ ½ k_n δ² + ½ k_t |s|² over contacts, after this step.
     pub elastic: f64,
     /// Dashpot and no-tension losses this step: the pairs' exact discrete
     /// dissipation (trapezoidal work on the actual displacements less the
-    /// change of stored energy) minus the slip share.
+    /// change of stored energy) minus the slip share, as
+    /// `−W_contact − (E_el − E_el,before) − D_slip`.
     pub normal_dissipation: f64,
     /// Σ ½ k_t (|s_trial|² − |s_capped|²): Coulomb sliding losses this step.
     pub slip_dissipation: f64,
 }
 
-impl ContactEnergy {
-    #[inline(always)]
-    fn add(&mut self, o: &ContactEnergy) {
-        self.elastic += o.elastic;
-        self.normal_dissipation += o.normal_dissipation;
-        self.slip_dissipation += o.slip_dissipation;
-    }
+/// What one chunk of the pair loop accumulates with `ENERGY`: twice the
+/// stored energy of its contacts and its slip losses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChunkEnergy {
+    /// Σ k_n δ² + k_t |s|² over the chunk's contacts (twice their energy).
+    pub elastic2: f64,
+    /// Σ of the slip losses of the chunk's sliding contacts.
+    pub slip: f64,
+    /// Σ over the chunk's grains of `(F_old + F)·v + (T_old + T) ω`: twice
+    /// the contact work on them per unit time (filled by the gather).
+    pub work2: f64,
 }
 
 /// The grain arrays the pair loop reads.
@@ -60,16 +74,15 @@ struct View<'a> {
     radius: &'a [f64],
     vel_pred: &'a [DVec2],
     omega_pred: &'a [f64],
-    vel: &'a [DVec2],
-    omega: &'a [f64],
     width: f64,
     half_width: f64,
 }
 
 /// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's force,
-/// state, spring and (with `ENERGY`) overlap, and returns its force on `i`
-/// and its torque coefficient `c` (torque `r c` on either grain); an open
-/// pair returns zeros.
+/// state and spring, and returns its force on `i` and its torque
+/// coefficient `c` (torque `r c` on either grain); an open pair returns
+/// zeros. With `ENERGY`, adds twice the contact's stored energy and its slip
+/// losses to `en` (no branch beyond the plain kernel's).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
@@ -79,12 +92,11 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     p: &Pair,
     out: &mut PairForce,
     state: &mut u8,
-    overlap: &mut f64,
     hist: &mut DVec2,
     st: &View,
     prm: &ContactParams,
     dt: f64,
-    en: &mut ContactEnergy,
+    en: &mut ChunkEnergy,
 ) -> (DVec2, f64) {
     let j = p.j as usize;
     let mut d = st.pos[j] - pi;
@@ -99,30 +111,11 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     let rs = ri + rj;
     let r2 = d.length_squared();
     if r2 >= rs * rs {
-        if ENERGY {
-            // keep the signed separation for the next step's bookkeeping
-            let gap = rs - r2.sqrt();
-            if *state != OPEN {
-                // opened during this step: its stored energy is gone, less the
-                // trapezoidal work its last force did over the step
-                let e0 = 0.5 * prm.kn * *overlap * *overlap
-                    + if FRICTION {
-                        0.5 * prm.kt * hist.length_squared()
-                    } else {
-                        0.0
-                    };
-                let w = 0.5 * pair_work(out, &PairForce::default(), st, i, j, ri, rj, dt);
-                en.normal_dissipation += e0 - w;
-            }
-            *out = PairForce::default();
-            *state = OPEN;
-            *overlap = gap;
-            if FRICTION {
-                *hist = DVec2::ZERO;
-            }
-        } else if *state != OPEN {
+        if *state != OPEN {
             // opened this step (an open pair's force and spring are zero
-            // already, so the common case writes nothing)
+            // already, so the common case writes nothing); its stored energy
+            // leaves the elastic total and its last force's share of the
+            // trapezoidal work is in the grains' old contact forces
             *out = PairForce::default();
             *state = OPEN;
             if FRICTION {
@@ -140,19 +133,6 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
     let mut f = -fn_mag * n;
     let (mut c, mut new_state) = (0.0, STICKING);
-    // energy stored in this pair before the step (the spring is rotated
-    // into the tangent plane length-preserving, so |s| is the old one)
-    let e_old = if ENERGY && *state != OPEN {
-        0.5 * prm.kn * *overlap * *overlap
-            + if FRICTION {
-                0.5 * prm.kt * hist.length_squared()
-            } else {
-                0.0
-            }
-    } else {
-        0.0
-    };
-    let old = if ENERGY { *out } else { PairForce::default() };
     if FRICTION {
         let vt = vrel - vn * n;
         let (ft, sliding, lost) = tangential_force(hist, n, vt, dt, prm.kt, prm.mu, fn_mag);
@@ -162,50 +142,20 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
             new_state = SLIDING;
         }
         if ENERGY {
-            en.slip_dissipation += lost;
-            en.normal_dissipation -= lost;
+            en.slip += lost;
         }
     }
     *out = PairForce { f, t: c };
     *state = new_state;
     if ENERGY {
-        *overlap = delta;
-        // exact discrete budget of the pair: the trapezoidal work of its force
-        // and torques on the actual step displacements, less the change of
-        // its stored energy, is what it dissipated (the slip share is booked
-        // separately above, the rest is the normal law's)
-        let e_new = 0.5 * prm.kn * delta * delta
+        en.elastic2 += prm.kn * delta * delta
             + if FRICTION {
-                0.5 * prm.kt * hist.length_squared()
+                prm.kt * hist.length_squared()
             } else {
                 0.0
             };
-        let w = pair_work(&old, out, st, i, j, ri, rj, dt);
-        en.elastic += e_new;
-        en.normal_dissipation += -w - (e_new - e_old);
     }
     (f, c)
-}
-
-/// Work done on the two grains of a pair over the step by its force and
-/// torques, trapezoidal between the outputs `a` (previous step) and `b`
-/// (this step), on the step's displacements `v_{n+½} dt` and rotations.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn pair_work(
-    a: &PairForce,
-    b: &PairForce,
-    st: &View,
-    i: usize,
-    j: usize,
-    ri: f64,
-    rj: f64,
-    dt: f64,
-) -> f64 {
-    let dr = (st.vel[i] - st.vel[j]) * dt;
-    0.5 * ((a.f + b.f).dot(dr)
-        + (ri * a.t + ri * b.t) * st.omega[i] * dt
-        + (rj * a.t + rj * b.t) * st.omega[j] * dt)
 }
 
 /// Compute every pair's force (law chosen at compile time) and gather them.
@@ -218,14 +168,27 @@ pub fn compute_contacts<const FRICTION: bool>(
     contacts_impl::<FRICTION, false>(st, nl, prm, dt);
 }
 
-/// As [`compute_contacts`], and return the step's contact energy terms.
+/// As [`compute_contacts`], and return the step's contact energy terms;
+/// `elastic_before` is the contacts' stored energy after the previous step
+/// (its [`ContactEnergy::elastic`]; 0 before the first step). The work of
+/// the contact forces is formed from each grain's contact force and torque
+/// of the previous step, which the list keeps from the first call on
+/// (`NeighborList::grain_contact`).
 pub fn compute_contacts_with_energy<const FRICTION: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
     prm: &ContactParams,
     dt: f64,
+    elastic_before: f64,
 ) -> ContactEnergy {
-    contacts_impl::<FRICTION, true>(st, nl, prm, dt)
+    let (elastic2, slip, work2) = contacts_impl::<FRICTION, true>(st, nl, prm, dt);
+    let elastic = 0.5 * elastic2;
+    let work = 0.5 * dt * work2;
+    ContactEnergy {
+        elastic,
+        normal_dissipation: -work - (elastic - elastic_before) - slip,
+        slip_dissipation: slip,
+    }
 }
 
 /// A raw pointer shared by the chunks of the pair loop, each of which
@@ -246,28 +209,26 @@ impl<T> SharedMut<T> {
     }
 }
 
+/// The pair loop and the gather; with `ENERGY`, returns
+/// (Σ k_n δ² + k_t |s|², Σ slip losses, Σ_grains (F_old + F)·v + (T_old + T) ω),
+/// each reduced over fixed chunks in chunk order.
 fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
     prm: &ContactParams,
     dt: f64,
-) -> ContactEnergy {
-    let mut total = ContactEnergy::default();
+) -> (f64, f64, f64) {
     let n = st.len();
-    if ENERGY {
-        // from now on every rebuild carries the overlaps
-        nl.keep_overlap = true;
-    }
     let NeighborList {
         pairs,
         out,
         state,
-        overlap,
         hist,
         row_start,
         rev_start,
         rev_pair,
         chunk_energy,
+        grain_contact,
         ..
     } = nl;
     assert_eq!(row_start.len(), n + 1, "neighbour list out of date");
@@ -276,8 +237,10 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     if FRICTION && hist.len() != pairs.len() {
         hist.resize(pairs.len(), DVec2::ZERO);
     }
-    if ENERGY && overlap.len() != pairs.len() {
-        overlap.resize(pairs.len(), 0.0);
+    if ENERGY && grain_contact.len() != n {
+        // first energy step: no contact force before it
+        grain_contact.clear();
+        grain_contact.resize(n, PairForce::default());
     }
     let GrainStore {
         pos,
@@ -296,47 +259,41 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
         radius,
         vel_pred,
         omega_pred,
-        vel,
-        omega,
         width: *width,
         half_width: 0.5 * *width,
     };
     let nchunks = n.div_ceil(ROW_CHUNK);
-    chunk_energy.clear();
-    chunk_energy.resize(nchunks, ContactEnergy::default());
+    if ENERGY {
+        chunk_energy.clear();
+        chunk_energy.resize(nchunks, ChunkEnergy::default());
+    }
     let out_p = SharedMut(out.as_mut_ptr());
     let state_p = SharedMut(state.as_mut_ptr());
-    let overlap_p = SharedMut(if ENERGY {
-        overlap.as_mut_ptr()
-    } else {
-        std::ptr::null_mut()
-    });
     let hist_p = SharedMut(if FRICTION {
         hist.as_mut_ptr()
     } else {
         std::ptr::null_mut()
     });
+    let energy_p = SharedMut(if ENERGY {
+        chunk_energy.as_mut_ptr()
+    } else {
+        std::ptr::null_mut()
+    });
     let pairs: &[Pair] = pairs;
     let row_start: &[u32] = row_start;
-    let chunk = |(c, ((fc, tc), e)): (usize, ((&mut [DVec2], &mut [f64]), &mut ContactEnergy))| {
+    let chunk = |(c, (fc, tc)): (usize, (&mut [DVec2], &mut [f64]))| {
         let g0 = c * ROW_CHUNK;
         let (k0, k1) = (row_start[g0] as usize, row_start[g0 + fc.len()] as usize);
         // SAFETY: chunks cover disjoint row ranges, hence disjoint pair ranges
         let o = unsafe { out_p.slice(k0, k1) };
         let s = unsafe { state_p.slice(k0, k1) };
-        let ov: &mut [f64] = if ENERGY {
-            unsafe { overlap_p.slice(k0, k1) }
-        } else {
-            &mut []
-        };
         let mut dummy = DVec2::ZERO;
-        let mut dummy_ov = 0.0;
         let h: &mut [DVec2] = if FRICTION {
             unsafe { hist_p.slice(k0, k1) }
         } else {
             &mut []
         };
-        let mut acc = ContactEnergy::default();
+        let mut acc = ChunkEnergy::default();
         for (r, (f_out, t_out)) in fc.iter_mut().zip(tc.iter_mut()).enumerate() {
             let i = g0 + r;
             let (a, b) = (row_start[i] as usize - k0, row_start[i + 1] as usize - k0);
@@ -346,7 +303,6 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
             let mut ti = 0.0;
             for k in a..b {
                 let hk = if FRICTION { &mut h[k] } else { &mut dummy };
-                let ok = if ENERGY { &mut ov[k] } else { &mut dummy_ov };
                 let (f, cc) = pair_kernel::<FRICTION, ENERGY>(
                     i,
                     pi,
@@ -354,7 +310,6 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
                     &pairs[k0 + k],
                     &mut o[k],
                     &mut s[k],
-                    ok,
                     hk,
                     &view,
                     prm,
@@ -367,42 +322,90 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
             *f_out = fi;
             *t_out = ti;
         }
-        *e = acc;
+        if ENERGY {
+            // SAFETY: one chunk, one slot
+            unsafe { energy_p.slice(c, c + 1)[0] = acc };
+        }
     };
     if rayon::current_num_threads() > 1 && n > ROW_CHUNK {
         force
             .par_chunks_mut(ROW_CHUNK)
             .zip(torque.par_chunks_mut(ROW_CHUNK))
-            .zip(chunk_energy.par_iter_mut())
             .enumerate()
             .for_each(chunk);
     } else {
         force
             .chunks_mut(ROW_CHUNK)
             .zip(torque.chunks_mut(ROW_CHUNK))
-            .zip(chunk_energy.iter_mut())
             .enumerate()
             .for_each(chunk);
     }
     if ENERGY {
+        gather_second::<true>(
+            force,
+            torque,
+            radius,
+            out,
+            rev_start,
+            rev_pair,
+            Work {
+                vel,
+                omega,
+                old: grain_contact,
+                chunks: chunk_energy,
+            },
+        );
         // fixed-order reduction: independent of the thread count
+        let (mut e2, mut sl, mut w2) = (0.0, 0.0, 0.0);
         for e in chunk_energy.iter() {
-            total.add(e);
+            e2 += e.elastic2;
+            sl += e.slip;
+            w2 += e.work2;
         }
+        (e2, sl, w2)
+    } else {
+        gather_second::<false>(
+            force,
+            torque,
+            radius,
+            out,
+            rev_start,
+            rev_pair,
+            Work {
+                vel,
+                omega,
+                old: &mut [],
+                chunks: &mut [],
+            },
+        );
+        (0.0, 0.0, 0.0)
     }
-    gather_second(force, torque, radius, out, rev_start, rev_pair);
-    total
+}
+
+/// What the gather of the energy-accounting kernel needs to book the work
+/// of the contact forces: the grains' velocities, their contact force and
+/// torque of the previous step (replaced by this step's), and the chunks'
+/// sums (one per `ROW_CHUNK` grains).
+struct Work<'a> {
+    vel: &'a [DVec2],
+    omega: &'a [f64],
+    old: &'a mut [PairForce],
+    chunks: &'a mut [ChunkEnergy],
 }
 
 /// Second gather pass: add to each grain the pairs where it is second, in
 /// increasing pair order, onto the row sums already in `force`/`torque`.
-fn gather_second(
+/// With `ENERGY`, also add `(F_old + F)·v + (T_old + T) ω` of each grain to
+/// its chunk's `work2` (chunks of `ROW_CHUNK` grains, summed in grain order)
+/// and keep `F`, `T` as the next step's old ones.
+fn gather_second<const ENERGY: bool>(
     force: &mut [DVec2],
     torque: &mut [f64],
     radius: &[f64],
     out: &[PairForce],
     rev_start: &[u32],
     rev_pair: &[u32],
+    work: Work,
 ) {
     let one = |i: usize, f: &mut DVec2, t: &mut f64| {
         let (a, b) = (rev_start[i] as usize, rev_start[i + 1] as usize);
@@ -420,7 +423,50 @@ fn gather_second(
         *f = fi;
         *t = ti;
     };
-    if rayon::current_num_threads() > 1 && force.len() > GRAIN_CHUNK {
+    if ENERGY {
+        let Work {
+            vel,
+            omega,
+            old,
+            chunks,
+        } = work;
+        // chunks of ROW_CHUNK grains, whatever the thread count
+        let run = |(c, (((f, t), o), e)): (
+            usize,
+            (
+                ((&mut [DVec2], &mut [f64]), &mut [PairForce]),
+                &mut ChunkEnergy,
+            ),
+        )| {
+            let g0 = c * ROW_CHUNK;
+            let mut w2 = 0.0;
+            for k in 0..f.len() {
+                let i = g0 + k;
+                one(i, &mut f[k], &mut t[k]);
+                let (fi, ti) = (f[k], t[k]);
+                w2 += (o[k].f + fi).dot(vel[i]) + (o[k].t + ti) * omega[i];
+                o[k] = PairForce { f: fi, t: ti };
+            }
+            e.work2 = w2;
+        };
+        if rayon::current_num_threads() > 1 && force.len() > GRAIN_CHUNK {
+            force
+                .par_chunks_mut(ROW_CHUNK)
+                .zip(torque.par_chunks_mut(ROW_CHUNK))
+                .zip(old.par_chunks_mut(ROW_CHUNK))
+                .zip(chunks.par_iter_mut())
+                .enumerate()
+                .for_each(run);
+        } else {
+            force
+                .chunks_mut(ROW_CHUNK)
+                .zip(torque.chunks_mut(ROW_CHUNK))
+                .zip(old.chunks_mut(ROW_CHUNK))
+                .zip(chunks.iter_mut())
+                .enumerate()
+                .for_each(run);
+        }
+    } else if rayon::current_num_threads() > 1 && force.len() > GRAIN_CHUNK {
         force
             .par_chunks_mut(GRAIN_CHUNK)
             .zip(torque.par_chunks_mut(GRAIN_CHUNK))
@@ -465,8 +511,22 @@ pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
         *f = fi;
         *t = ti;
     }
-    gather_second(force, torque, radius, out, rev_start, rev_pair);
+    gather_second::<false>(
+        force,
+        torque,
+        radius,
+        out,
+        rev_start,
+        rev_pair,
+        Work {
+            vel: &[],
+            omega: &[],
+            old: &mut [],
+            chunks: &mut [],
+        },
+    );
 }
+
 /// System of the `Contacts` set for the law selected by `FRICTION`.
 pub fn contact_system<const FRICTION: bool>(
     mut store: ResMut<GrainStore>,
@@ -491,5 +551,154 @@ pub fn contact_energy_system<const FRICTION: bool>(
     clock: Res<Clock>,
     mut energy: ResMut<StepContactEnergy>,
 ) {
-    energy.0 = compute_contacts_with_energy::<FRICTION>(&mut store, &mut list, &params, clock.dt);
+    energy.0 = compute_contacts_with_energy::<FRICTION>(
+        &mut store,
+        &mut list,
+        &params,
+        clock.dt,
+        energy.0.elastic,
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::{FREE, GrainInit};
+
+    /// A small deterministic generator in [−1, 1) (test input only).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// A jammed-ish square patch of 64 grains, overlapping by ~1 % of d,
+    /// with random velocities and spins, and its neighbour list.
+    fn patch(seed: u64) -> (GrainStore, NeighborList, ContactParams) {
+        let mut g = Lcg(seed);
+        let prm = ContactParams::new(1e4, 0.5, 0.2, 0.3).unwrap();
+        let mut inits = Vec::new();
+        for a in 0..8 {
+            for b in 0..8 {
+                inits.push(GrainInit {
+                    pos: DVec2::new(0.5 + 0.99 * a as f64, 0.99 * b as f64)
+                        + 0.01 * DVec2::new(g.next(), g.next()),
+                    vel: 0.5 * DVec2::new(g.next(), g.next()),
+                    omega: g.next(),
+                    radius: 0.5 + 0.01 * g.next(),
+                    mass: 1.0,
+                    body: FREE,
+                });
+            }
+        }
+        let mut st = GrainStore::new(8.0 * 0.99, &inits, [-20.0, 20.0]);
+        let mut nl = NeighborList::new(0.5, prm.damp_prefactor, true);
+        nl.rebuild(&mut st);
+        (st, nl, prm)
+    }
+
+    /// Stored energy of each pair of the list now (0 for an open pair).
+    fn pair_energy(st: &GrainStore, nl: &NeighborList, prm: &ContactParams) -> Vec<f64> {
+        nl.pairs
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                if nl.state[k] == OPEN {
+                    return 0.0;
+                }
+                let (i, j) = (p.i as usize, p.j as usize);
+                let d = st.min_image(st.pos[j] - st.pos[i]);
+                let delta = st.radius[i] + st.radius[j] - d.length();
+                0.5 * prm.kn * delta * delta + 0.5 * prm.kt * nl.hist[k].length_squared()
+            })
+            .collect()
+    }
+
+    /// The energy kernel's dissipation equals the sum over pairs of each
+    /// pair's own exact discrete dissipation (the trapezoidal work of its
+    /// force and torques on the step's displacements, less the change of its
+    /// stored energy), pairs opening and closing included; and its forces
+    /// are the plain kernel's, bit for bit.
+    #[test]
+    fn energy_kernel_books_each_pairs_discrete_dissipation() {
+        let (mut st, mut nl, prm) = patch(7);
+        let (mut st_plain, mut nl_plain, _) = patch(7);
+        let dt = 1e-3;
+        let mut g = Lcg(99);
+        let mut prev = ContactEnergy::default();
+        let mut e_pair = vec![0.0; nl.pairs.len()];
+        let (mut d_kernel, mut d_ref, mut slip, mut scale) = (0.0, 0.0, 0.0, 0.0);
+        let (mut opened, mut closed) = (0, 0);
+        for _ in 0..400 {
+            // an arbitrary motion: velocities kicked at random, positions
+            // advanced by v dt (the displacement the budget books)
+            for s in [&mut st, &mut st_plain] {
+                let mut h = Lcg(g.0);
+                for k in 0..s.len() {
+                    s.vel[k] += 0.05 * DVec2::new(h.next(), h.next());
+                    s.omega[k] += 0.05 * h.next();
+                    s.vel_pred[k] = s.vel[k];
+                    s.omega_pred[k] = s.omega[k];
+                    let p = s.pos[k] + s.vel[k] * dt;
+                    s.pos[k] = DVec2::new(p.x.rem_euclid(s.width), p.y);
+                }
+            }
+            for _ in 0..3 * st.len() {
+                g.next();
+            }
+            let old_out = nl.out.clone();
+            let old_state = nl.state.clone();
+            let e = compute_contacts_with_energy::<true>(&mut st, &mut nl, &prm, dt, prev.elastic);
+            compute_contacts::<true>(&mut st_plain, &mut nl_plain, &prm, dt);
+            assert_eq!(st.force, st_plain.force);
+            assert_eq!(st.torque, st_plain.torque);
+            let e_new = pair_energy(&st, &nl, &prm);
+            let mut d_step = 0.0;
+            for (k, p) in nl.pairs.iter().enumerate() {
+                let (i, j) = (p.i as usize, p.j as usize);
+                let (a, b) = (old_out[k], nl.out[k]);
+                let w = 0.5
+                    * ((a.f + b.f).dot((st.vel[i] - st.vel[j]) * dt)
+                        + (a.t + b.t)
+                            * (st.radius[i] * st.omega[i] + st.radius[j] * st.omega[j])
+                            * dt);
+                d_step += -w - (e_new[k] - e_pair[k]);
+                opened += (old_state[k] != OPEN && nl.state[k] == OPEN) as u32;
+                closed += (old_state[k] == OPEN && nl.state[k] != OPEN) as u32;
+            }
+            let total: f64 = e_new.iter().sum();
+            assert!(
+                (e.elastic - total).abs() <= 1e-12 * total,
+                "elastic {} against {total}",
+                e.elastic
+            );
+            d_kernel += e.normal_dissipation + e.slip_dissipation;
+            d_ref += d_step;
+            slip += e.slip_dissipation;
+            scale += d_step.abs();
+            e_pair = e_new;
+            prev = e;
+        }
+        eprintln!(
+            "D kernel {d_kernel:.12e}, per pair {d_ref:.12e}, slip {slip:.4e}, opened {opened}, closed {closed}"
+        );
+        // the scene must exercise what is tested: contacts that open and
+        // close, and sliding
+        assert!(
+            opened > 10 && closed > 10,
+            "opened {opened}, closed {closed}"
+        );
+        assert!(slip > 0.0);
+        // the two sums hold the same terms in a different order: rounding
+        // only, ~1e-16 of Σ|D| per term added (a few thousand terms)
+        assert!(
+            (d_kernel - d_ref).abs() <= 1e-12 * scale,
+            "kernel {d_kernel} against per-pair {d_ref} (scale {scale})"
+        );
+    }
 }
