@@ -81,7 +81,9 @@ pub struct NeighborList {
     /// Force a rebuild at the next broad-phase run.
     pub dirty: bool,
     /// Per-chunk energy sums of the energy-accounting contact kernel
-    /// (reused every step; empty for the plain kernel).
+    /// (scratch, reused every step and not checkpointed; empty for the
+    /// plain kernel).
+    #[serde(skip)]
     pub chunk_energy: Vec<crate::contact::ChunkEnergy>,
     /// Each grain's total contact force and torque (`f`, and the torque
     /// itself in `t`) of the last step, by slot: the energy-accounting

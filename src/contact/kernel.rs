@@ -54,12 +54,14 @@ pub struct ContactEnergy {
     pub slip_dissipation: f64,
 }
 
-/// What one chunk of the pair loop accumulates with `ENERGY`: twice the
-/// stored energy of its contacts and its slip losses.
+/// What one chunk of the pair loop accumulates with `ENERGY`: the sums
+/// its contacts' stored energy is formed from, and its slip losses.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChunkEnergy {
-    /// Σ k_n δ² + k_t |s|² over the chunk's contacts (twice their energy).
-    pub elastic2: f64,
+    /// Σ δ² over the chunk's contacts.
+    pub delta2: f64,
+    /// Σ |s|² of the chunk's tangential springs.
+    pub spring2: f64,
     /// Σ of the slip losses of the chunk's sliding contacts.
     pub slip: f64,
     /// Σ over the chunk's grains of `(F_old + F)·v + (T_old + T) ω`: twice
@@ -81,8 +83,8 @@ struct View<'a> {
 /// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's force,
 /// state and spring, and returns its force on `i` and its torque
 /// coefficient `c` (torque `r c` on either grain); an open pair returns
-/// zeros. With `ENERGY`, adds twice the contact's stored energy and its slip
-/// losses to `en` (no branch beyond the plain kernel's).
+/// zeros. With `ENERGY`, adds the contact's δ², |s|² and slip losses to
+/// `en` (no branch beyond the plain kernel's).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
@@ -140,20 +142,18 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
         c = n.perp_dot(ft);
         if sliding {
             new_state = SLIDING;
-        }
-        if ENERGY {
-            en.slip += lost;
+            if ENERGY {
+                en.slip += lost;
+            }
         }
     }
     *out = PairForce { f, t: c };
     *state = new_state;
     if ENERGY {
-        en.elastic2 += prm.kn * delta * delta
-            + if FRICTION {
-                prm.kt * hist.length_squared()
-            } else {
-                0.0
-            };
+        en.delta2 += delta * delta;
+        if FRICTION {
+            en.spring2 += hist.length_squared();
+        }
     }
     (f, c)
 }
@@ -181,8 +181,8 @@ pub fn compute_contacts_with_energy<const FRICTION: bool>(
     dt: f64,
     elastic_before: f64,
 ) -> ContactEnergy {
-    let (elastic2, slip, work2) = contacts_impl::<FRICTION, true>(st, nl, prm, dt);
-    let elastic = 0.5 * elastic2;
+    let (delta2, spring2, slip, work2) = contacts_impl::<FRICTION, true>(st, nl, prm, dt);
+    let elastic = 0.5 * (prm.kn * delta2 + prm.kt * spring2);
     let work = 0.5 * dt * work2;
     ContactEnergy {
         elastic,
@@ -210,14 +210,14 @@ impl<T> SharedMut<T> {
 }
 
 /// The pair loop and the gather; with `ENERGY`, returns
-/// (Σ k_n δ² + k_t |s|², Σ slip losses, Σ_grains (F_old + F)·v + (T_old + T) ω),
+/// (Σ δ², Σ |s|², Σ slip losses, Σ_grains (F_old + F)·v + (T_old + T) ω),
 /// each reduced over fixed chunks in chunk order.
 fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
     prm: &ContactParams,
     dt: f64,
-) -> (f64, f64, f64) {
+) -> (f64, f64, f64, f64) {
     let n = st.len();
     let NeighborList {
         pairs,
@@ -356,13 +356,14 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
             },
         );
         // fixed-order reduction: independent of the thread count
-        let (mut e2, mut sl, mut w2) = (0.0, 0.0, 0.0);
+        let (mut d2, mut s2, mut sl, mut w2) = (0.0, 0.0, 0.0, 0.0);
         for e in chunk_energy.iter() {
-            e2 += e.elastic2;
+            d2 += e.delta2;
+            s2 += e.spring2;
             sl += e.slip;
             w2 += e.work2;
         }
-        (e2, sl, w2)
+        (d2, s2, sl, w2)
     } else {
         gather_second::<false>(
             force,
@@ -378,7 +379,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
                 chunks: &mut [],
             },
         );
-        (0.0, 0.0, 0.0)
+        (0.0, 0.0, 0.0, 0.0)
     }
 }
 
@@ -439,13 +440,19 @@ fn gather_second<const ENERGY: bool>(
             ),
         )| {
             let g0 = c * ROW_CHUNK;
+            let v = &vel[g0..g0 + f.len()];
+            let om = &omega[g0..g0 + f.len()];
             let mut w2 = 0.0;
-            for k in 0..f.len() {
-                let i = g0 + k;
-                one(i, &mut f[k], &mut t[k]);
-                let (fi, ti) = (f[k], t[k]);
-                w2 += (o[k].f + fi).dot(vel[i]) + (o[k].t + ti) * omega[i];
-                o[k] = PairForce { f: fi, t: ti };
+            for (k, (((fk, tk), ok), (vk, wk))) in f
+                .iter_mut()
+                .zip(t.iter_mut())
+                .zip(o.iter_mut())
+                .zip(v.iter().zip(om))
+                .enumerate()
+            {
+                one(g0 + k, fk, tk);
+                w2 += (ok.f + *fk).dot(*vk) + (ok.t + *tk) * wk;
+                *ok = PairForce { f: *fk, t: *tk };
             }
             e.work2 = w2;
         };

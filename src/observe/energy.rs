@@ -17,7 +17,10 @@
 //! The relative residual `|residual| / W` is the closure error, a measure of
 //! the integration error; it is written to `energy.csv` and `meta.json`.
 //! Work is accumulated every step (forces with the velocities the force
-//! evaluation used); energies are evaluated at the sampling steps.
+//! evaluation used); the kinetic energy is evaluated at the sampling steps.
+//! The contact terms come from the energy-accounting contact kernel, which
+//! forms the pairs' exact discrete dissipation from each grain's contact
+//! force and the total stored energy (see [`crate::contact::ContactEnergy`]).
 
 use crate::clock::{Clock, Phase};
 use crate::contact::StepContactEnergy;
