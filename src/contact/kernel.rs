@@ -394,6 +394,16 @@ struct Work<'a> {
     chunks: &'a mut [ChunkEnergy],
 }
 
+/// One chunk of the energy gather: its index, its grains' forces, torques
+/// and old contact forces, and its sums.
+type WorkChunk<'a> = (
+    usize,
+    (
+        ((&'a mut [DVec2], &'a mut [f64]), &'a mut [PairForce]),
+        &'a mut ChunkEnergy,
+    ),
+);
+
 /// Second gather pass: add to each grain the pairs where it is second, in
 /// increasing pair order, onto the row sums already in `force`/`torque`.
 /// With `ENERGY`, also add `(F_old + F)·v + (T_old + T) ω` of each grain to
@@ -432,13 +442,7 @@ fn gather_second<const ENERGY: bool>(
             chunks,
         } = work;
         // chunks of ROW_CHUNK grains, whatever the thread count
-        let run = |(c, (((f, t), o), e)): (
-            usize,
-            (
-                ((&mut [DVec2], &mut [f64]), &mut [PairForce]),
-                &mut ChunkEnergy,
-            ),
-        )| {
+        let run = |(c, (((f, t), o), e)): WorkChunk| {
             let g0 = c * ROW_CHUNK;
             let v = &vel[g0..g0 + f.len()];
             let om = &omega[g0..g0 + f.len()];
