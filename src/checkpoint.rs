@@ -30,7 +30,7 @@ use std::path::Path;
 /// The first bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"GRAINSCK";
 /// Version of the file layout and of the header; bumped on any change.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// The checkpoint's file name in a run folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 
