@@ -263,6 +263,9 @@ impl SimPlugin for ProfilesPlugin {
 
 /// The built-in plugins a scenario calls for, in build order.
 pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
+    if s.simple_shear.is_some() {
+        return crate::simple_shear::plugins(s);
+    }
     let mut v: Vec<Box<dyn SimPlugin>> =
         vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
     let energy = s

@@ -27,6 +27,7 @@ pub mod prepare;
 pub mod scenario;
 pub mod schedule;
 pub mod sim;
+pub mod simple_shear;
 pub mod store;
 pub mod study;
 pub mod sweep;

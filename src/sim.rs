@@ -283,6 +283,9 @@ pub struct Progress {
 impl Simulation {
     /// The shear cell of a scenario: loose start between the two walls.
     pub fn new(loaded: &LoadedScenario, opts: &SimOptions) -> Result<Self, GrainsError> {
+        if loaded.scenario.simple_shear.is_some() {
+            return crate::simple_shear::build(loaded, opts, false);
+        }
         let p = crate::prepare::shear_cell(&loaded.scenario);
         Self::assemble(loaded, &p.grains, Some(p.wall_z), opts, false)
     }
@@ -315,6 +318,17 @@ impl Simulation {
     /// calls this schedules nothing extra.
     pub fn enable_profiler(&mut self) {
         crate::bench::add_set_timers(&mut self.world, &mut self.schedule);
+    }
+
+    /// A wall-less box holding `grains` for a simple-shear scenario (see
+    /// [`crate::simple_shear`]); `resuming` as for a resumed run.
+    pub(crate) fn assemble_box(
+        loaded: &LoadedScenario,
+        grains: &[GrainInit],
+        opts: &SimOptions,
+        resuming: bool,
+    ) -> Result<Self, GrainsError> {
+        Self::assemble(loaded, grains, None, opts, resuming)
     }
 
     fn assemble(
@@ -752,6 +766,9 @@ impl Simulation {
         progress: &mut dyn FnMut(Progress),
         stop_at_step: Option<u64>,
     ) -> Result<Meta, GrainsError> {
+        if self.loaded.scenario.simple_shear.is_some() {
+            return self.run_simple_shear(out_dir, ov, stop, progress, stop_at_step);
+        }
         assert!(self.has_walls, "run() needs a shear cell");
         let t0 = Instant::now();
         let mut rs = self.world.resource::<RunState>().clone();
@@ -1031,6 +1048,11 @@ impl Simulation {
             threads,
             ..opts.clone()
         };
+        if loaded.scenario.simple_shear.is_some() {
+            let mut sim = crate::simple_shear::build(loaded, &opts, true)?;
+            sim.restore(ck)?;
+            return Ok(sim);
+        }
         let p = crate::prepare::shear_cell(&loaded.scenario);
         let mut sim = Self::assemble(loaded, &p.grains, Some(p.wall_z), &opts, true)?;
         sim.restore(ck)?;

@@ -39,6 +39,16 @@ impl CellGrid {
         self.nz = (((zmax - self.z0) / self.ch).floor() as usize) + 1;
     }
 
+    /// Lay a grid periodic in both directions over the box `width × height`
+    /// (z from 0), with cells at least `min_size` on each side.
+    pub fn layout_periodic(&mut self, width: f64, height: f64, min_size: f64) {
+        self.nx = ((width / min_size).floor() as usize).max(1);
+        self.cw = width / self.nx as f64;
+        self.nz = ((height / min_size).floor() as usize).max(1);
+        self.ch = height / self.nz as f64;
+        self.z0 = 0.0;
+    }
+
     /// The cell holding a position.
     #[inline]
     pub fn cell(&self, p: DVec2) -> (usize, usize) {

@@ -4,6 +4,7 @@
 //! fixed order (so results do not depend on the thread count).
 
 use super::cells::CellGrid;
+use crate::contact::LeImage;
 use crate::store::{FREE, GrainStore};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -143,10 +144,25 @@ impl NeighborList {
 
     /// Re-sort the store by cell and rebuild the list, carrying history over.
     pub fn rebuild(&mut self, store: &mut GrainStore) {
+        self.rebuild_impl::<false>(store, LeImage::default());
+    }
+
+    /// As [`Self::rebuild`] in a Lees–Edwards box: periodic in z with the
+    /// image `le` (every z in [0, H) — `crate::simple_shear` wraps the
+    /// grains first). The box must be at least 3 cells high.
+    pub fn rebuild_le(&mut self, store: &mut GrainStore, le: LeImage) {
+        self.rebuild_impl::<true>(store, le);
+    }
+
+    fn rebuild_impl<const LE: bool>(&mut self, store: &mut GrainStore, le: LeImage) {
         let n = store.len();
         let rmax = store.radius.iter().cloned().fold(0.0, f64::max);
         let reach = 2.0 * rmax + self.skin;
-        self.grid.layout(&store.pos, store.width, reach);
+        if LE {
+            self.grid.layout_periodic(store.width, le.height, reach);
+        } else {
+            self.grid.layout(&store.pos, store.width, reach);
+        }
         let perm = self.grid.sort(&store.pos);
         store.permute(&perm);
 
@@ -161,45 +177,10 @@ impl NeighborList {
         // never written costs address space, not memory)
         self.pairs.reserve_exact((old_np + old_np / 8).max(4 * n));
 
-        let g = &self.grid;
-        self.row_start.clear();
-        self.row_start.reserve_exact(n + 1);
-        self.row_start.push(0);
-        for i in 0..n {
-            let pi = store.pos[i];
-            let ri = store.radius[i];
-            let wall_i = store.body[i] != FREE;
-            let (cx, cz) = g.cell(pi);
-            let (xs, nxs) = g.x_neighbours(cx);
-            let z_lo = cz.saturating_sub(1);
-            let z_hi = (cz + 1).min(g.nz - 1);
-            for czn in z_lo..=z_hi {
-                for &cxn in &xs[..nxs] {
-                    let c = czn * g.nx + cxn;
-                    let (a, b) = (g.start[c] as usize, g.start[c + 1] as usize);
-                    for j in a.max(i + 1)..b {
-                        if wall_i && store.body[j] != FREE {
-                            continue;
-                        }
-                        let d = store.min_image(store.pos[j] - pi);
-                        let cut = ri + store.radius[j] + self.skin;
-                        if d.length_squared() < cut * cut {
-                            let (mi, mj) = (store.mass[i], store.mass[j]);
-                            let meff = match (store.body[i], store.body[j]) {
-                                (FREE, FREE) => mi * mj / (mi + mj),
-                                (FREE, _) => mi,
-                                _ => mj,
-                            };
-                            self.pairs.push(Pair {
-                                i: i as u32,
-                                j: j as u32,
-                                damp: self.damp_prefactor * meff.sqrt(),
-                            });
-                        }
-                    }
-                }
-            }
-            self.row_start.push(self.pairs.len() as u32);
+        if LE {
+            self.push_candidates_le(store, le);
+        } else {
+            self.push_candidates(store);
         }
 
         let np = self.pairs.len();
@@ -272,6 +253,95 @@ impl NeighborList {
         store.max_disp2 = None;
         self.builds += 1;
         self.dirty = false;
+    }
+
+    /// The candidate pairs of the walled (z-bounded) grid, row by row.
+    fn push_candidates(&mut self, store: &GrainStore) {
+        let n = store.len();
+        let g = &self.grid;
+        self.row_start.clear();
+        self.row_start.reserve_exact(n + 1);
+        self.row_start.push(0);
+        for i in 0..n {
+            let pi = store.pos[i];
+            let ri = store.radius[i];
+            let wall_i = store.body[i] != FREE;
+            let (cx, cz) = g.cell(pi);
+            let (xs, nxs) = g.x_neighbours(cx);
+            let z_lo = cz.saturating_sub(1);
+            let z_hi = (cz + 1).min(g.nz - 1);
+            for czn in z_lo..=z_hi {
+                for &cxn in &xs[..nxs] {
+                    let c = czn * g.nx + cxn;
+                    let (a, b) = (g.start[c] as usize, g.start[c + 1] as usize);
+                    for j in a.max(i + 1)..b {
+                        if wall_i && store.body[j] != FREE {
+                            continue;
+                        }
+                        let d = store.min_image(store.pos[j] - pi);
+                        let cut = ri + store.radius[j] + self.skin;
+                        if d.length_squared() < cut * cut {
+                            let (mi, mj) = (store.mass[i], store.mass[j]);
+                            let meff = match (store.body[i], store.body[j]) {
+                                (FREE, FREE) => mi * mj / (mi + mj),
+                                (FREE, _) => mi,
+                                _ => mj,
+                            };
+                            self.pairs.push(Pair {
+                                i: i as u32,
+                                j: j as u32,
+                                damp: self.damp_prefactor * meff.sqrt(),
+                            });
+                        }
+                    }
+                }
+            }
+            self.row_start.push(self.pairs.len() as u32);
+        }
+    }
+
+    /// The candidate pairs of the Lees–Edwards grid: rows wrap in z, and
+    /// across the z boundary the neighbouring cells are those around the
+    /// grain's x less (above) or plus (below) the image shift.
+    fn push_candidates_le(&mut self, store: &GrainStore, le: LeImage) {
+        let n = store.len();
+        let g = &self.grid;
+        self.row_start.clear();
+        self.row_start.reserve_exact(n + 1);
+        self.row_start.push(0);
+        let w = store.width;
+        let cell_x = |x: f64| ((x.rem_euclid(w) / g.cw) as usize).min(g.nx - 1);
+        for i in 0..n {
+            let pi = store.pos[i];
+            let ri = store.radius[i];
+            let (cx, cz) = g.cell(pi);
+            let rows = [
+                ((cz + g.nz - 1) % g.nz, cz == 0, le.shift),
+                (cz, false, 0.0),
+                ((cz + 1) % g.nz, cz + 1 == g.nz, -le.shift),
+            ];
+            for (czn, wraps, shift) in rows {
+                let cxc = if wraps { cell_x(pi.x + shift) } else { cx };
+                let (xs, nxs) = g.x_neighbours(cxc);
+                for &cxn in &xs[..nxs] {
+                    let c = czn * g.nx + cxn;
+                    let (a, b) = (g.start[c] as usize, g.start[c + 1] as usize);
+                    for j in a.max(i + 1)..b {
+                        let (d, _) = le.nearest(store.pos[j] - pi, w);
+                        let cut = ri + store.radius[j] + self.skin;
+                        if d.length_squared() < cut * cut {
+                            let (mi, mj) = (store.mass[i], store.mass[j]);
+                            self.pairs.push(Pair {
+                                i: i as u32,
+                                j: j as u32,
+                                damp: self.damp_prefactor * (mi * mj / (mi + mj)).sqrt(),
+                            });
+                        }
+                    }
+                }
+            }
+            self.row_start.push(self.pairs.len() as u32);
+        }
     }
 
     /// The pairs of the current list in contact (`state != OPEN`), grouped

@@ -64,6 +64,53 @@ struct View<'a> {
     omega: &'a [f64],
     width: f64,
     half_width: f64,
+    /// The Lees–Edwards image of the periodic z direction (read only by
+    /// the `LE` kernel).
+    le: LeImage,
+}
+
+/// The Lees–Edwards periodic image in z of a simple-shear box (see
+/// `crate::simple_shear`): the copy of the box above is displaced by
+/// `shift` along x and moves at `dvx` along x relative to the box.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LeImage {
+    /// Box height H (the z period).
+    pub height: f64,
+    /// x offset δ of the image above, in [−L/2, L/2).
+    pub shift: f64,
+    /// x velocity γ̇ H of the image above relative to the box.
+    pub dvx: f64,
+}
+
+impl LeImage {
+    /// The separation `b − a` (`d = pos_b − pos_a`, x components wrapped
+    /// into [0, L)) to the nearest image of `b`, and the x velocity to add
+    /// to `b`'s velocity for that image. Valid for pairs closer than half
+    /// the period in both directions.
+    #[inline(always)]
+    pub fn nearest(&self, mut d: DVec2, width: f64) -> (DVec2, f64) {
+        let hh = 0.5 * self.height;
+        let mut dv = 0.0;
+        if d.y > hh {
+            d.y -= self.height;
+            d.x -= self.shift;
+            dv = -self.dvx;
+        } else if d.y < -hh {
+            d.y += self.height;
+            d.x += self.shift;
+            dv = self.dvx;
+        }
+        // |d.x| < 1.5 L here (|δ| ≤ L/2): at most two period shifts
+        let hw = 0.5 * width;
+        for _ in 0..2 {
+            if d.x > hw {
+                d.x -= width;
+            } else if d.x < -hw {
+                d.x += width;
+            }
+        }
+        (d, dv)
+    }
 }
 
 /// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's force,
@@ -72,7 +119,7 @@ struct View<'a> {
 /// pair returns zeros.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
+fn pair_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     i: usize,
     pi: DVec2,
     ri: f64,
@@ -88,12 +135,18 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
 ) -> (DVec2, f64) {
     let j = p.j as usize;
     let mut d = st.pos[j] - pi;
-    // minimum image along x: the same image as `d.x - w round(d.x / w)` for
-    // any pair closer than half the period (all candidate pairs)
-    if d.x > st.half_width {
-        d.x -= st.width;
-    } else if d.x < -st.half_width {
-        d.x += st.width;
+    // the Lees–Edwards image's extra x velocity of `j` (LE kernel only)
+    let mut dv_le = 0.0;
+    if LE {
+        (d, dv_le) = st.le.nearest(d, st.width);
+    } else {
+        // minimum image along x: the same image as `d.x - w round(d.x / w)`
+        // for any pair closer than half the period (all candidate pairs)
+        if d.x > st.half_width {
+            d.x -= st.width;
+        } else if d.x < -st.half_width {
+            d.x += st.width;
+        }
     }
     let rj = st.radius[j];
     let rs = ri + rj;
@@ -134,8 +187,11 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool>(
     let dist = r2.sqrt();
     let n = d / dist;
     let delta = rs - dist;
-    let vrel =
+    let mut vrel =
         st.vel_pred[i] - st.vel_pred[j] + (st.omega_pred[i] * ri + st.omega_pred[j] * rj) * perp(n);
+    if LE {
+        vrel.x -= dv_le;
+    }
     let vn = vrel.dot(n);
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
     let mut f = -fn_mag * n;
@@ -215,7 +271,19 @@ pub fn compute_contacts<const FRICTION: bool>(
     prm: &ContactParams,
     dt: f64,
 ) {
-    contacts_impl::<FRICTION, false>(st, nl, prm, dt);
+    contacts_impl::<FRICTION, false, false>(st, nl, prm, dt, LeImage::default());
+}
+
+/// As [`compute_contacts`] in a Lees–Edwards box (periodic in z with the
+/// image `le`): the same kernel with the image selection compiled in.
+pub fn compute_contacts_le<const FRICTION: bool>(
+    st: &mut GrainStore,
+    nl: &mut NeighborList,
+    prm: &ContactParams,
+    dt: f64,
+    le: LeImage,
+) {
+    contacts_impl::<FRICTION, false, true>(st, nl, prm, dt, le);
 }
 
 /// As [`compute_contacts`], and return the step's contact energy terms.
@@ -225,7 +293,7 @@ pub fn compute_contacts_with_energy<const FRICTION: bool>(
     prm: &ContactParams,
     dt: f64,
 ) -> ContactEnergy {
-    contacts_impl::<FRICTION, true>(st, nl, prm, dt)
+    contacts_impl::<FRICTION, true, false>(st, nl, prm, dt, LeImage::default())
 }
 
 /// A raw pointer shared by the chunks of the pair loop, each of which
@@ -246,11 +314,12 @@ impl<T> SharedMut<T> {
     }
 }
 
-fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
+fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
     prm: &ContactParams,
     dt: f64,
+    le: LeImage,
 ) -> ContactEnergy {
     let mut total = ContactEnergy::default();
     let n = st.len();
@@ -300,6 +369,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
         omega,
         width: *width,
         half_width: 0.5 * *width,
+        le,
     };
     let nchunks = n.div_ceil(ROW_CHUNK);
     chunk_energy.clear();
@@ -347,7 +417,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool>(
             for k in a..b {
                 let hk = if FRICTION { &mut h[k] } else { &mut dummy };
                 let ok = if ENERGY { &mut ov[k] } else { &mut dummy_ov };
-                let (f, cc) = pair_kernel::<FRICTION, ENERGY>(
+                let (f, cc) = pair_kernel::<FRICTION, ENERGY, LE>(
                     i,
                     pi,
                     ri,

@@ -9,7 +9,7 @@ pub mod params;
 pub mod tangential;
 
 pub use kernel::{
-    ContactEnergy, StepContactEnergy, compute_contacts, compute_contacts_with_energy,
-    contact_energy_system, contact_system, gather_forces,
+    ContactEnergy, LeImage, StepContactEnergy, compute_contacts, compute_contacts_le,
+    compute_contacts_with_energy, contact_energy_system, contact_system, gather_forces,
 };
 pub use params::ContactParams;

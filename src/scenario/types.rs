@@ -32,6 +32,53 @@ pub struct Scenario {
     pub plugins: Vec<PluginSpec>,
     /// Limits that stop a run that has gone unphysical.
     pub watchdog: WatchdogSpec,
+    /// Homogeneous simple shear without walls instead of the shear cell:
+    /// a box periodic in x and, through Lees–Edwards images, in z, sheared
+    /// at an imposed inertial number under the pressure `walls.pressure`
+    /// (see `crate::simple_shear`). Absent for the walled cell.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simple_shear: Option<SimpleShearSpec>,
+}
+
+/// Periodic simple shear at imposed pressure (Lees–Edwards boundaries, the
+/// box height servo-controlled to hold σ_zz = P, P = `walls.pressure`):
+/// the set-up of da Cruz et al. 2005 and Peyneau & Roux 2008. The run's
+/// strain is γ̇ t; `run.warmup_strain` (compaction included) is skipped
+/// by the averages, `run.strain` is measured.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimpleShearSpec {
+    /// Imposed inertial number I = γ̇ d / √(P/ρ) (d the mean diameter).
+    pub inertial_number: f64,
+    /// Gain β of the height servo: ḣ/h = g (σ_zz − P)/P with
+    /// g = β / ((k_n/P) t_c), so that the affine stiffness of a dense
+    /// packing (a fraction of k_n) relaxes a stress error in a few t_c/β.
+    pub servo_gain: f64,
+    /// Largest |ḣ/h| (per time unit), and the rate at which the loose start
+    /// is compacted until the smoothed σ_zz first reaches P.
+    pub max_strain_rate: f64,
+    /// Averaging time of the smoothed σ_zz that ends the compaction.
+    pub smoothing_time: f64,
+    /// Sample `simple_shear.csv` and the averages every this many steps.
+    pub every: u64,
+    /// Bins of the velocity and density profiles over the box height.
+    pub bins: usize,
+    /// Fewest blocks of the block-averaging error bars.
+    pub blocks: usize,
+}
+
+impl Default for SimpleShearSpec {
+    fn default() -> Self {
+        Self {
+            inertial_number: 0.1,
+            servo_gain: 1.0,
+            max_strain_rate: 0.1,
+            smoothing_time: 0.2,
+            every: 50,
+            bins: 10,
+            blocks: 8,
+        }
+    }
 }
 
 /// Limits of the watchdog (see `watchdog`).
@@ -75,6 +122,7 @@ impl Default for Scenario {
             ],
             plugins: Vec::new(),
             watchdog: WatchdogSpec::default(),
+            simple_shear: None,
         }
     }
 }

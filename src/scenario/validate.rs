@@ -285,6 +285,20 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
             }
         }
     }
+    if let Some(ss) = &s.simple_shear {
+        let estimate = check_simple_shear(&c, s, ss, area, reach, dt)?;
+        return Ok(Derived {
+            d_min,
+            d_max,
+            tc,
+            dt,
+            dt_limit,
+            zeta: params.zeta,
+            gap_estimate: estimate.0,
+            shear_steps_estimate: estimate.1,
+            prepare_steps_max: 0,
+        });
+    }
     let shear_time = if w.speed != 0.0 {
         (r.warmup_strain + r.strain) * gap_estimate / (2.0 * w.speed.abs())
     } else {
@@ -301,6 +315,87 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
         shear_steps_estimate: (shear_time / dt).ceil() as u64,
         prepare_steps_max: (r.max_prepare_time / dt).ceil() as u64,
     })
+}
+
+/// The rules of a simple-shear scenario (the box estimate at φ = 0.82 and
+/// the shearing steps are returned): no walls to anchor zones or pressure
+/// steps to, none of the wall-cell observables, a box at least 4 cells
+/// high, a servo slow against the contacts.
+fn check_simple_shear(
+    c: &Ctx,
+    s: &Scenario,
+    ss: &SimpleShearSpec,
+    area: f64,
+    reach: f64,
+    dt: f64,
+) -> Result<(f64, u64), GrainsError> {
+    c.positive("simple_shear.inertial_number", ss.inertial_number)?;
+    // the dense packing's σ_zz stiffness is below k_n (about 0.3 k_n at
+    // Z ≈ 4): with β ≤ 5 its stress error relaxes over more than ~1 t_c
+    // (≥ 50 steps at dt = 0.02 t_c), slow enough for the grains to follow
+    if !(ss.servo_gain.is_finite() && ss.servo_gain > 0.0 && ss.servo_gain <= 5.0) {
+        return Err(c.err(
+            "simple_shear.servo_gain",
+            format!(
+                "must be in (0, 5] (above, the affine servo relaxes the stress faster than a contact time), got {}",
+                ss.servo_gain
+            ),
+        ));
+    }
+    c.positive("simple_shear.smoothing_time", ss.smoothing_time)?;
+    c.positive("simple_shear.max_strain_rate", ss.max_strain_rate)?;
+    if ss.max_strain_rate * dt > 1e-3 {
+        return Err(c.err(
+            "simple_shear.max_strain_rate",
+            format!(
+                "max_strain_rate · dt = {:.2e} is above 1e-3: the box would change by more than 0.1 % of its height per step",
+                ss.max_strain_rate * dt
+            ),
+        ));
+    }
+    if ss.every == 0 {
+        return Err(c.err("simple_shear.every", "must be at least 1"));
+    }
+    if ss.bins == 0 {
+        return Err(c.err("simple_shear.bins", "must be at least 1"));
+    }
+    if ss.blocks < 2 {
+        return Err(c.err("simple_shear.blocks", "must be at least 2"));
+    }
+    if !s.forcing.is_empty() {
+        return Err(c.err(
+            "forcing",
+            "must be empty in simple shear: zones are placed relative to the walls, and the box has none",
+        ));
+    }
+    if !s.walls.pressure_steps.is_empty() {
+        return Err(c.err(
+            "walls.pressure_steps",
+            "must be empty in simple shear (the box holds walls.pressure throughout)",
+        ));
+    }
+    if !s.observables.is_empty() {
+        return Err(c.err(
+            "observables",
+            "must be empty in simple shear (set `observables: []`): the built-in observables assume walls; the box writes simple_shear.csv, simple_shear_profile.csv and simple_shear.json itself",
+        ));
+    }
+    let height = area / (0.82 * s.cell.width);
+    if height < 4.0 * reach {
+        return Err(c.err(
+            "grains.count",
+            format!(
+                "{} grains fill a box of about {height:.2} d at φ = 0.82 with cell.width = {}: simple shear needs at least 4 (d_max + skin) = {:.2} (the periodic cell list in z); add grains or narrow the cell",
+                s.grains.count,
+                s.cell.width,
+                4.0 * reach
+            ),
+        ));
+    }
+    let gamma_dot =
+        ss.inertial_number * (s.walls.pressure / s.grains.density).sqrt() / s.grains.diameter;
+    let steps = ((s.run.warmup_strain + s.run.strain) / gamma_dot / dt).ceil() as u64;
+    Ok((height, steps))
 }
 
 fn check_forcing(

@@ -1,0 +1,607 @@
+//! Homogeneous simple shear without walls: a box periodic in x (length L)
+//! and, through Lees–Edwards images, in z (height H), sheared at an imposed
+//! rate γ̇ under an imposed normal stress P — the set-up of da Cruz et al.
+//! 2005 and Peyneau & Roux 2008, and the reference of μ(I) that the paper
+//! calls "calibrated in the simple shear case".
+//!
+//! * The copy of the box above is displaced along x by δ(t), δ̇ = γ̇ H, and
+//!   moves at +γ̇ H relative to the box: a pair across the z boundary
+//!   interacts with that image (the `LE` contact kernel, a monomorphised
+//!   variant — the walled kernel is unchanged). Grains are wrapped into
+//!   [0, H) at neighbour-list builds: crossing the top, x −= δ and
+//!   u_x −= γ̇ H (the bottom the opposite), which leaves the velocity
+//!   relative to the local affine flow unchanged.
+//! * The height servo: ḣ/h = g (σ_zz − P)/P, clipped to ±`max_strain_rate`,
+//!   with z rescaled affinely; σ_zz is the whole box's contact plus
+//!   kinetic stress of the previous step, g = β/((k_n/P) t_c): the affine
+//!   stiffness of a dense packing is a fraction of k_n, so its stress
+//!   error relaxes over a few t_c/β. A loose packing would respond far
+//!   more weakly to that gain (K/P is ~10⁴ dense, ~0 loose), so the loose
+//!   start is first compacted at −`max_strain_rate` until σ_zz, smoothed
+//!   over `smoothing_time`, reaches P.
+//! * The neighbour list is rebuilt when 2 max|Δr| + |Δδ| + |ΔH| exceeds
+//!   skin − range: the change of any pair's separation, images included,
+//!   is bounded by it.
+//!
+//! The box measures itself (`observe`): μ = τ/σ_zz, φ, Z and I with block
+//! errors, and the u_x(z) and φ(z) profiles.
+
+pub mod observe;
+
+use crate::broad_phase::{NeighborList, OPEN};
+use crate::clock::{Clock, Phase};
+use crate::contact::{ContactParams, LeImage, compute_contacts_le};
+use crate::error::GrainsError;
+use crate::plugin::{SimBuilder, SimPlugin};
+use crate::scenario::{LoadedScenario, Scenario, SimpleShearSpec};
+use crate::schedule::StepSet;
+use crate::sim::{Meta, Progress, RunOverrides, RunState, SimOptions, Simulation, Stage};
+use crate::store::{FREE, GrainInit, GrainStore};
+use bevy_ecs::prelude::*;
+use glam::DVec2;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+pub use observe::{SimpleShearSeries, SimpleShearSummary};
+
+/// The imposed shear rate γ̇ = I √(P/ρ) / d of a simple-shear scenario.
+pub fn gamma_dot(s: &Scenario, ss: &SimpleShearSpec) -> f64 {
+    ss.inertial_number * (s.walls.pressure / s.grains.density).sqrt() / s.grains.diameter
+}
+
+/// The Lees–Edwards box: its height and image shift, the imposed rate and
+/// pressure, the servo, and the stress of the last step. A resource, kept
+/// in checkpoints under `lees_edwards`.
+#[derive(Resource, Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeBox {
+    /// Box height H (the z period).
+    pub height: f64,
+    /// Image shift δ along x, in [−L/2, L/2).
+    pub shift: f64,
+    /// Imposed shear rate γ̇.
+    pub gamma_dot: f64,
+    /// Imposed normal stress P.
+    pub pressure: f64,
+    /// Servo gain g (ḣ/h = g (σ_zz − P)/P).
+    pub gain: f64,
+    /// Largest |ḣ/h|, the compaction rate.
+    pub max_strain_rate: f64,
+    /// Averaging time of the smoothed σ_zz.
+    pub smoothing_time: f64,
+    /// σ_zz smoothed exponentially over `smoothing_time`.
+    pub sigma_zz_smoothed: f64,
+    /// Whether the loose start is still being compacted.
+    pub compacting: bool,
+    /// The strain at which the compaction ended.
+    pub compacted_at_strain: Option<f64>,
+    /// Affine stiffness K = Σ k_n d_z⁴/|d|² / (LH) of the last step
+    /// (reported: an upper bound of dσ_zz/dε_zz).
+    pub stiffness: f64,
+    /// ḣ/h of the last step.
+    pub strain_rate: f64,
+    /// σ_zz (contact + kinetic, compressive positive) of the last step.
+    pub sigma_zz: f64,
+    /// σ_xx of the last step.
+    pub sigma_xx: f64,
+    /// Shear stress τ = −σ_xz (the force per length along x that the
+    /// material above a horizontal line exerts on that below) of the last step.
+    pub tau: f64,
+    /// The kinetic share of σ_zz.
+    pub sigma_zz_kinetic: f64,
+    /// The kinetic share of τ.
+    pub tau_kinetic: f64,
+    /// Height at the last neighbour-list build.
+    pub ref_height: f64,
+    /// Image shift at the last neighbour-list build.
+    pub ref_shift: f64,
+    /// Σ m Δu_x of the boundary crossings so far (the box's x momentum
+    /// less this is conserved).
+    pub wrap_momentum: f64,
+    /// Boundary crossings so far.
+    pub crossings: u64,
+}
+
+impl LeBox {
+    /// A box of height `height` for the scenario's simple shear (`tc`: the
+    /// binary contact time, for the servo gain).
+    pub fn new(s: &Scenario, ss: &SimpleShearSpec, height: f64, tc: f64) -> Self {
+        Self {
+            height,
+            shift: 0.0,
+            gamma_dot: gamma_dot(s, ss),
+            pressure: s.walls.pressure,
+            gain: ss.servo_gain / (s.contact.stiffness * tc),
+            max_strain_rate: ss.max_strain_rate,
+            smoothing_time: ss.smoothing_time,
+            sigma_zz_smoothed: 0.0,
+            compacting: true,
+            compacted_at_strain: None,
+            stiffness: 0.0,
+            strain_rate: 0.0,
+            sigma_zz: 0.0,
+            sigma_xx: 0.0,
+            tau: 0.0,
+            sigma_zz_kinetic: 0.0,
+            tau_kinetic: 0.0,
+            ref_height: height,
+            ref_shift: 0.0,
+            wrap_momentum: 0.0,
+            crossings: 0,
+        }
+    }
+
+    /// The image the contact kernel and the list use.
+    pub fn image(&self) -> LeImage {
+        LeImage {
+            height: self.height,
+            shift: self.shift,
+            dvx: self.gamma_dot * self.height,
+        }
+    }
+
+    /// The x velocity of the affine flow at height z: γ̇ (z − H/2).
+    pub fn affine_vx(&self, z: f64) -> f64 {
+        self.gamma_dot * (z - 0.5 * self.height)
+    }
+}
+
+/// The loose start of a simple-shear box: a jittered hexagonal lattice
+/// of pitch ≥ d_max (no overlap, the seam across z included) with the
+/// affine velocity u_x = γ̇ (z − H/2); returns the grains and H.
+pub fn loose_box(s: &Scenario, ss: &SimpleShearSpec) -> (Vec<GrainInit>, f64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let g = &s.grains;
+    let p = g.polydispersity;
+    let width = s.cell.width;
+    let d_max = g.diameter * (1.0 + p);
+    let mean_d2 = g.diameter * g.diameter * (1.0 + p * p / 3.0);
+    let a0 = (PI * mean_d2 / (2.0 * 3f64.sqrt() * s.cell.initial_packing_fraction)).sqrt();
+    let mut ncol = ((width / a0).floor() as usize).max(1);
+    if width / (ncol as f64) < d_max && !s.cell.allow_overlaps {
+        ncol = ((width / d_max).floor() as usize).max(1);
+    }
+    let a = width / ncol as f64;
+    let h = a * 3f64.sqrt() / 2.0;
+    let nrow = g.count.div_ceil(ncol);
+    // the top row and the image of the bottom row are a apart in z
+    let height = nrow as f64 * h + (a - h);
+    let gd = gamma_dot(s, ss);
+    let mut sites: Vec<usize> = (0..nrow * ncol).collect();
+    for k in (1..sites.len()).rev() {
+        let j = rng.random_range(0..=k);
+        sites.swap(k, j);
+    }
+    let mut grains = Vec::with_capacity(g.count);
+    for &site in &sites[..g.count] {
+        let (r, c) = (site / ncol, site % ncol);
+        let d = g.diameter * (1.0 - p + 2.0 * p * rng.random::<f64>());
+        let rad = 0.5 * (a - d).max(0.0) * rng.random::<f64>().sqrt();
+        let ang = 2.0 * PI * rng.random::<f64>();
+        let shift = if r % 2 == 1 { 0.5 * a } else { 0.0 };
+        let z = 0.5 * a + r as f64 * h + rad * ang.sin();
+        grains.push(GrainInit {
+            pos: DVec2::new((c as f64 + 0.5) * a + shift + rad * ang.cos(), z),
+            vel: DVec2::new(gd * (z - 0.5 * height), 0.0),
+            omega: 0.0,
+            radius: 0.5 * d,
+            mass: g.density * PI * d * d / 4.0,
+            body: FREE,
+        });
+    }
+    (grains, height)
+}
+
+/// The simulation of a simple-shear scenario from its loose start
+/// (`resuming`: for [`Simulation::resume_from`]).
+pub fn build(
+    loaded: &LoadedScenario,
+    opts: &SimOptions,
+    resuming: bool,
+) -> Result<Simulation, GrainsError> {
+    let ss = loaded
+        .scenario
+        .simple_shear
+        .as_ref()
+        .expect("a simple-shear scenario");
+    let (grains, _) = loose_box(&loaded.scenario, ss);
+    Simulation::assemble_box(loaded, &grains, opts, resuming)
+}
+
+/// A simple-shear simulation holding the given grains in a box of height
+/// `height` (tests), image shift 0, no compaction stage.
+pub fn with_grains(
+    loaded: &LoadedScenario,
+    grains: &[GrainInit],
+    height: f64,
+    opts: &SimOptions,
+) -> Result<Simulation, GrainsError> {
+    let mut sim = Simulation::assemble_box(loaded, grains, opts, false)?;
+    {
+        let mut b = sim.world.resource_mut::<LeBox>();
+        b.height = height;
+        b.ref_height = height;
+        b.compacting = false;
+    }
+    sim.world.resource_mut::<NeighborList>().dirty = true;
+    Ok(sim)
+}
+
+/// The built-in plugins of a simple-shear scenario, in build order.
+pub fn plugins(s: &Scenario) -> Vec<Box<dyn SimPlugin>> {
+    let ss = s.simple_shear.clone().expect("a simple-shear scenario");
+    let frictional = s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0;
+    vec![
+        Box::new(crate::core_plugins::IntegrationPlugin),
+        Box::new(LeesEdwardsPlugin {
+            spec: ss.clone(),
+            frictional,
+        }),
+        Box::new(observe::SimpleShearSeriesPlugin(ss)),
+    ]
+}
+
+/// The Lees–Edwards box: image shift and height servo, the periodic-z
+/// neighbour list, the LE contact kernel, and the box stress.
+pub struct LeesEdwardsPlugin {
+    /// The scenario's simple-shear section.
+    pub spec: SimpleShearSpec,
+    /// Whether the contact law has friction.
+    pub frictional: bool,
+}
+
+impl SimPlugin for LeesEdwardsPlugin {
+    fn name(&self) -> String {
+        "lees_edwards".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let (_, height) = loose_box(b.scenario, &self.spec);
+        b.insert_resource(LeBox::new(b.scenario, &self.spec, height, b.derived.tc));
+        // shearing from the first step: there is no wall preparation
+        b.world.resource_mut::<Clock>().phase = Phase::Warmup;
+        {
+            let mut list = b.world.resource_mut::<NeighborList>();
+            list.keep_history = self.frictional;
+            // the build's first list is not periodic in z
+            list.dirty = true;
+        }
+        b.add_system(StepSet::Drift, le_box_system);
+        b.add_system(StepSet::Broad, le_broad_phase_system);
+        if self.frictional {
+            b.add_system(StepSet::Contacts, le_contact_system::<true>);
+        } else {
+            b.add_system(StepSet::Contacts, le_contact_system::<false>);
+        }
+        b.add_system(StepSet::Kick, le_stress_system);
+        b.persist::<NeighborList>("neighbor_list")?;
+        b.persist::<LeBox>("lees_edwards")?;
+        Ok(())
+    }
+}
+
+/// After the drift (set `Drift`): the image shift advances by γ̇ H dt, the
+/// height follows the servo with z rescaled affinely, the strain by γ̇ dt.
+pub fn le_box_system(
+    mut store: ResMut<GrainStore>,
+    mut b: ResMut<LeBox>,
+    mut clock: ResMut<Clock>,
+) {
+    let dt = clock.dt;
+    let w = store.width;
+    b.shift += b.gamma_dot * b.height * dt;
+    if b.shift >= 0.5 * w {
+        b.shift -= w;
+    } else if b.shift < -0.5 * w {
+        b.shift += w;
+    }
+    let a = (dt / b.smoothing_time).min(1.0);
+    b.sigma_zz_smoothed += a * (b.sigma_zz - b.sigma_zz_smoothed);
+    if b.compacting && b.sigma_zz_smoothed >= b.pressure {
+        b.compacting = false;
+        b.compacted_at_strain = Some(clock.strain);
+    }
+    let rate = if b.compacting {
+        -b.max_strain_rate
+    } else {
+        (b.gain * (b.sigma_zz - b.pressure) / b.pressure)
+            .clamp(-b.max_strain_rate, b.max_strain_rate)
+    };
+    b.strain_rate = rate;
+    let f = 1.0 + rate * dt;
+    b.height *= f;
+    for p in store.pos.iter_mut() {
+        p.y *= f;
+    }
+    clock.strain += b.gamma_dot * dt;
+}
+
+/// Wrap every grain into the primary box (z in [0, H), x in [0, L)),
+/// applying the Lees–Edwards jump to x and u_x at each crossing.
+fn wrap_into_box(store: &mut GrainStore, b: &mut LeBox) {
+    let (h, shift, dv, w) = (b.height, b.shift, b.gamma_dot * b.height, store.width);
+    let GrainStore {
+        pos,
+        vel,
+        vel_pred,
+        mass,
+        ..
+    } = store;
+    for k in 0..pos.len() {
+        let mut p = pos[k];
+        let mut jumps = 0i64;
+        while p.y >= h {
+            p.y -= h;
+            p.x -= shift;
+            jumps -= 1;
+        }
+        while p.y < 0.0 {
+            p.y += h;
+            p.x += shift;
+            jumps += 1;
+        }
+        if jumps != 0 {
+            let du = jumps as f64 * dv;
+            vel[k].x += du;
+            vel_pred[k].x += du;
+            b.wrap_momentum += mass[k] * du;
+            b.crossings += jumps.unsigned_abs();
+            p.x = p.x.rem_euclid(w);
+            if p.x >= w {
+                p.x = 0.0;
+            }
+            pos[k] = p;
+        }
+    }
+}
+
+/// The neighbour list of the Lees–Edwards box (set `Broad`): rebuilt, after
+/// wrapping the grains into the box, when 2 max|Δr| + |Δδ| + |ΔH| since the
+/// last build exceeds skin − range.
+pub fn le_broad_phase_system(
+    mut store: ResMut<GrainStore>,
+    mut list: ResMut<NeighborList>,
+    mut b: ResMut<LeBox>,
+) {
+    store.max_disp2 = None;
+    let needs = list.dirty || store.x_ref.len() != store.len() || {
+        let m2 = store
+            .pos
+            .iter()
+            .zip(&store.x_ref)
+            .map(|(&p, &r)| store.min_image(p - r).length_squared())
+            .fold(0.0, f64::max);
+        let w = store.width;
+        let mut ds = (b.shift - b.ref_shift).abs();
+        if ds > 0.5 * w {
+            ds = w - ds;
+        }
+        2.0 * m2.sqrt() + ds + (b.height - b.ref_height).abs() > list.skin - list.range
+    };
+    if needs {
+        wrap_into_box(&mut store, &mut b);
+        list.rebuild_le(&mut store, b.image());
+        b.ref_height = b.height;
+        b.ref_shift = b.shift;
+    }
+}
+
+/// Contact forces in the Lees–Edwards box (set `Contacts`).
+pub fn le_contact_system<const FRICTION: bool>(
+    mut store: ResMut<GrainStore>,
+    mut list: ResMut<NeighborList>,
+    params: Res<ContactParams>,
+    clock: Res<Clock>,
+    b: Res<LeBox>,
+) {
+    compute_contacts_le::<FRICTION>(&mut store, &mut list, &params, clock.dt, b.image());
+}
+
+/// The box stress σ = (1/LH) [Σ_contacts −f_i ⊗ d_ij + Σ_grains m v' ⊗ v']
+/// (compressive positive, v' the velocity less the affine flow), after the
+/// closing kick (set `Kick`): what the servo and the observer read.
+pub fn le_stress_system(
+    store: Res<GrainStore>,
+    list: Res<NeighborList>,
+    params: Res<ContactParams>,
+    mut b: ResMut<LeBox>,
+) {
+    let (sxx, szz, tau, szz_k, tau_k, k) = box_stress(&store, &list, &b, params.kn);
+    b.stiffness = k;
+    b.sigma_xx = sxx;
+    b.sigma_zz = szz;
+    b.tau = tau;
+    b.sigma_zz_kinetic = szz_k;
+    b.tau_kinetic = tau_k;
+}
+
+/// σ_xx, σ_zz, τ = −σ_xz, the kinetic shares of σ_zz and τ, and the
+/// affine stiffness K (normal stiffness `kn`) of the box (see
+/// [`le_stress_system`]), summed in slot order.
+pub fn box_stress(
+    store: &GrainStore,
+    list: &NeighborList,
+    b: &LeBox,
+    kn: f64,
+) -> (f64, f64, f64, f64, f64, f64) {
+    let img = b.image();
+    let w = store.width;
+    let (mut sxx, mut szz, mut tau, mut stiff) = (0.0, 0.0, 0.0, 0.0);
+    for (k, p) in list.pairs.iter().enumerate() {
+        if list.state[k] == OPEN {
+            continue;
+        }
+        let (i, j) = (p.i as usize, p.j as usize);
+        let (d, _) = img.nearest(store.pos[j] - store.pos[i], w);
+        let f = list.out[k].f;
+        sxx -= f.x * d.x;
+        szz -= f.y * d.y;
+        tau += f.x * d.y;
+        let d2z = d.y * d.y;
+        stiff += kn * d2z * d2z / d.length_squared();
+    }
+    let (mut kxx, mut kzz, mut ktau) = (0.0, 0.0, 0.0);
+    for k in 0..store.len() {
+        let m = store.mass[k];
+        let v = store.vel[k] - DVec2::new(b.affine_vx(store.pos[k].y), 0.0);
+        kxx += m * v.x * v.x;
+        kzz += m * v.y * v.y;
+        ktau -= m * v.x * v.y;
+    }
+    let a = w * b.height;
+    (
+        (sxx + kxx) / a,
+        (szz + kzz) / a,
+        (tau + ktau) / a,
+        kzz / a,
+        ktau / a,
+        stiff / a,
+    )
+}
+
+impl Simulation {
+    /// [`Simulation::run_until`] for a simple-shear box: warm-up (the
+    /// compaction included) for `run.warmup_strain`, then measurement for
+    /// `run.strain` (or the overrides), strain γ̇ t; checkpoints as in the
+    /// walled cell; at the end `simple_shear.json` and
+    /// `simple_shear_profile.csv`.
+    pub(crate) fn run_simple_shear(
+        &mut self,
+        out_dir: Option<&Path>,
+        ov: RunOverrides,
+        stop: Arc<AtomicBool>,
+        progress: &mut dyn FnMut(Progress),
+        stop_at_step: Option<u64>,
+    ) -> Result<Meta, GrainsError> {
+        let t0 = Instant::now();
+        let mut rs = self.world.resource::<RunState>().clone();
+        if rs.sessions == 0 {
+            rs.overrides = ov;
+        }
+        rs.sessions += 1;
+        let before = rs.wall_seconds;
+        let wall = move || before + t0.elapsed().as_secs_f64();
+        let io = |p: &Path, e: std::io::Error| GrainsError::Io {
+            message: format!("cannot write: {e}"),
+            path: p.display().to_string(),
+        };
+        let write_meta = |m: &Meta| -> Result<(), GrainsError> {
+            if let Some(d) = out_dir {
+                let p = d.join("meta.json");
+                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap())
+                    .map_err(|e| io(&p, e))?;
+            }
+            Ok(())
+        };
+        if let Some(d) = out_dir {
+            let p = d.join("scenario.ron");
+            std::fs::write(&p, self.loaded.resolved_ron()).map_err(|e| io(&p, e))?;
+        }
+        let dt = self.clock().dt;
+        let gd = self.world.resource::<LeBox>().gamma_dot;
+        let steps_for = |strain: f64| (strain / (gd * dt)).ceil() as u64;
+        if rs.stage == Stage::Prepare {
+            let r = &self.loaded.scenario.run;
+            rs.warm_steps = steps_for(r.warmup_strain);
+            rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
+                (Some(n), _) => n,
+                (None, Some(s)) => steps_for(s),
+                (None, None) => steps_for(r.strain),
+            };
+            rs.stage = Stage::Warmup;
+            rs.stage_done = 0;
+        }
+        self.world.insert_resource(rs.clone());
+        write_meta(&self.meta("running", None, rs.shear_steps, wall()))?;
+        let every = self.loaded.scenario.run.checkpoint_every.max(1);
+        let mut interrupted = false;
+        loop {
+            if self.halted().is_some() || rs.stage == Stage::Done {
+                break;
+            }
+            let step = self.clock().step;
+            if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
+                interrupted = true;
+                if let Some(d) = out_dir {
+                    rs.wall_seconds = wall();
+                    self.world.insert_resource(rs.clone());
+                    self.write_checkpoint(&d.join(crate::checkpoint::CHECKPOINT_FILE))?;
+                }
+                break;
+            }
+            let (phase, total) = if rs.stage == Stage::Warmup {
+                (Phase::Warmup, rs.warm_steps)
+            } else {
+                (Phase::Measure, rs.measure_steps)
+            };
+            if rs.stage_done >= total {
+                if rs.stage == Stage::Warmup {
+                    self.start_measure();
+                    rs.stage = Stage::Measure;
+                } else {
+                    rs.stage = Stage::Done;
+                }
+                rs.stage_done = 0;
+                continue;
+            }
+            let mut budget = 500u64.min(total - rs.stage_done);
+            if out_dir.is_some() {
+                budget = budget.min(every - step % every);
+            }
+            if let Some(s) = stop_at_step {
+                budget = budget.min(s - step);
+            }
+            self.steps(budget);
+            rs.stage_done += budget;
+            rs.shear_steps += budget;
+            progress(Progress {
+                phase,
+                done: rs.stage_done,
+                total,
+                strain: self.clock().strain,
+            });
+            if let Some(d) = out_dir
+                && self.halted().is_none()
+                && self.clock().step.is_multiple_of(every)
+            {
+                rs.wall_seconds = wall();
+                self.world.insert_resource(rs.clone());
+                self.write_checkpoint(&d.join(crate::checkpoint::CHECKPOINT_FILE))?;
+            }
+        }
+        let status = if self.halted().is_some() {
+            "failed"
+        } else if interrupted {
+            "interrupted"
+        } else {
+            "completed"
+        };
+        if let Some(d) = out_dir {
+            let sum = self.simple_shear_summary();
+            let p = d.join("simple_shear.json");
+            crate::output::write_atomic(&p, &serde_json::to_string_pretty(&sum).unwrap())
+                .map_err(|e| io(&p, e))?;
+            let p = d.join("simple_shear_profile.csv");
+            let series = self.world.resource::<SimpleShearSeries>();
+            crate::output::write_atomic(&p, &series.profile_csv()).map_err(|e| io(&p, e))?;
+        }
+        rs.wall_seconds = wall();
+        self.world.insert_resource(rs.clone());
+        let meta = self.meta(status, None, rs.shear_steps, rs.wall_seconds);
+        write_meta(&meta)?;
+        Ok(meta)
+    }
+
+    /// The block-averaged measurement of a simple-shear run so far.
+    pub fn simple_shear_summary(&self) -> SimpleShearSummary {
+        let b = self.world.resource::<LeBox>();
+        let s = &self.loaded.scenario;
+        self.world
+            .resource::<SimpleShearSeries>()
+            .summary(b, s.grains.diameter, s.grains.density)
+    }
+}
