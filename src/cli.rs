@@ -161,7 +161,25 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 st.n_free,
                 st.len() - st.n_free
             );
-            println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
+            if let Some(ss) = &l.scenario.simple_shear {
+                let b = sim.world.resource::<crate::simple_shear::LeBox>();
+                println!("  simple shear            = Lees–Edwards box, no walls");
+                println!(
+                    "  imposed I, γ̇, P         = {}, {:.6e}, {}",
+                    ss.inertial_number, b.gamma_dot, b.pressure
+                );
+                println!("  loose box height        = {:.3}", b.height);
+                println!(
+                    "  box height estimate     = {:.2} (at φ = 0.82)",
+                    d.gap_estimate
+                );
+                println!(
+                    "  height servo            = ḣ/h = (σ_zz − P)/(τ_s (K + P)), τ_s = {:.4e}, |ḣ/h| ≤ {}",
+                    b.servo_time, b.max_strain_rate
+                );
+            } else {
+                println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
+            }
             println!("  prepare steps (max)     = {}", d.prepare_steps_max);
             println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
             println!("\nplugins: {}", sim.plugins.join(", "));

@@ -50,15 +50,15 @@ pub struct Scenario {
 pub struct SimpleShearSpec {
     /// Imposed inertial number I = γ̇ d / √(P/ρ) (d the mean diameter).
     pub inertial_number: f64,
-    /// Gain β of the height servo: ḣ/h = g (σ_zz − P)/P with
-    /// g = β / ((k_n/P) t_c), so that the affine stiffness of a dense
-    /// packing (a fraction of k_n) relaxes a stress error in a few t_c/β.
-    pub servo_gain: f64,
-    /// Largest |ḣ/h| (per time unit), and the rate at which the loose start
-    /// is compacted until the smoothed σ_zz first reaches P.
+    /// Relaxation time τ_s of the height servo, in contact times t_c:
+    /// ḣ/h = (σ_zz − P) / (τ_s (K + P)), K = Σ k_n d_z⁴/|d|² / (LH) over the
+    /// contacts, the affine stiffness dσ_zz/dε_zz of the packing (an upper
+    /// bound of the real one): a stress error relaxes in no less than τ_s,
+    /// however stiff the packing, and a loose one (K → 0) compacts fast.
+    pub servo_time: f64,
+    /// Largest |ḣ/h| (per time unit): the rate at which the loose start
+    /// compacts.
     pub max_strain_rate: f64,
-    /// Averaging time of the smoothed σ_zz that ends the compaction.
-    pub smoothing_time: f64,
     /// Sample `simple_shear.csv` and the averages every this many steps.
     pub every: u64,
     /// Bins of the velocity and density profiles over the box height.
@@ -71,9 +71,8 @@ impl Default for SimpleShearSpec {
     fn default() -> Self {
         Self {
             inertial_number: 0.1,
-            servo_gain: 1.0,
+            servo_time: 2.0,
             max_strain_rate: 0.1,
-            smoothing_time: 0.2,
             every: 50,
             bins: 10,
             blocks: 8,

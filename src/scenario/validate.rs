@@ -330,19 +330,17 @@ fn check_simple_shear(
     dt: f64,
 ) -> Result<(f64, u64), GrainsError> {
     c.positive("simple_shear.inertial_number", ss.inertial_number)?;
-    // the dense packing's σ_zz stiffness is below k_n (about 0.3 k_n at
-    // Z ≈ 4): with β ≤ 5 its stress error relaxes over more than ~1 t_c
-    // (≥ 50 steps at dt = 0.02 t_c), slow enough for the grains to follow
-    if !(ss.servo_gain.is_finite() && ss.servo_gain > 0.0 && ss.servo_gain <= 5.0) {
+    // the servo rescales the box affinely: the grains must follow it, so
+    // its time must exceed the contact time (the packing's fastest response)
+    if !(ss.servo_time.is_finite() && ss.servo_time >= 1.0) {
         return Err(c.err(
-            "simple_shear.servo_gain",
+            "simple_shear.servo_time",
             format!(
-                "must be in (0, 5] (above, the affine servo relaxes the stress faster than a contact time), got {}",
-                ss.servo_gain
+                "must be at least 1 (contact times): a faster servo rescales the box before the contacts respond, got {}",
+                ss.servo_time
             ),
         ));
     }
-    c.positive("simple_shear.smoothing_time", ss.smoothing_time)?;
     c.positive("simple_shear.max_strain_rate", ss.max_strain_rate)?;
     if ss.max_strain_rate * dt > 1e-3 {
         return Err(c.err(

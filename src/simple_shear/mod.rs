@@ -11,14 +11,14 @@
 //!   [0, H) at neighbour-list builds: crossing the top, x −= δ and
 //!   u_x −= γ̇ H (the bottom the opposite), which leaves the velocity
 //!   relative to the local affine flow unchanged.
-//! * The height servo: ḣ/h = g (σ_zz − P)/P, clipped to ±`max_strain_rate`,
-//!   with z rescaled affinely; σ_zz is the whole box's contact plus
-//!   kinetic stress of the previous step, g = β/((k_n/P) t_c): the affine
-//!   stiffness of a dense packing is a fraction of k_n, so its stress
-//!   error relaxes over a few t_c/β. A loose packing would respond far
-//!   more weakly to that gain (K/P is ~10⁴ dense, ~0 loose), so the loose
-//!   start is first compacted at −`max_strain_rate` until σ_zz, smoothed
-//!   over `smoothing_time`, reaches P.
+//! * The height servo: ḣ/h = (σ_zz − P) / (τ_s (K + P)), clipped to
+//!   ±`max_strain_rate`, with z rescaled affinely; σ_zz is the whole box's
+//!   contact plus kinetic stress of the previous step and K its affine
+//!   stiffness Σ k_n d_z⁴/|d|² / (LH), an upper bound of dσ_zz/dε_zz: a
+//!   stress error relaxes in no less than τ_s however stiff the packing,
+//!   and a loose packing (K → 0) compacts at the capped rate. A gain fixed
+//!   in stress units cannot do both (K/P is ~10³–10⁴ dense, ~0 loose): it
+//!   is either unstable dense or takes tens of strain units to compact.
 //! * The neighbour list is rebuilt when 2 max|Δr| + |Δδ| + |ΔH| exceeds
 //!   skin − range: the change of any pair's separation, images included,
 //!   is bounded by it.
@@ -68,17 +68,11 @@ pub struct LeBox {
     pub gamma_dot: f64,
     /// Imposed normal stress P.
     pub pressure: f64,
-    /// Servo gain g (ḣ/h = g (σ_zz − P)/P).
-    pub gain: f64,
+    /// Servo relaxation time τ_s (time units).
+    pub servo_time: f64,
     /// Largest |ḣ/h|, the compaction rate.
     pub max_strain_rate: f64,
-    /// Averaging time of the smoothed σ_zz.
-    pub smoothing_time: f64,
-    /// σ_zz smoothed exponentially over `smoothing_time`.
-    pub sigma_zz_smoothed: f64,
-    /// Whether the loose start is still being compacted.
-    pub compacting: bool,
-    /// The strain at which the compaction ended.
+    /// The strain at which σ_zz first reached P.
     pub compacted_at_strain: Option<f64>,
     /// Affine stiffness K = Σ k_n d_z⁴/|d|² / (LH) of the last step
     /// (reported: an upper bound of dσ_zz/dε_zz).
@@ -109,18 +103,15 @@ pub struct LeBox {
 
 impl LeBox {
     /// A box of height `height` for the scenario's simple shear (`tc`: the
-    /// binary contact time, for the servo gain).
+    /// binary contact time, the unit of the servo time).
     pub fn new(s: &Scenario, ss: &SimpleShearSpec, height: f64, tc: f64) -> Self {
         Self {
             height,
             shift: 0.0,
             gamma_dot: gamma_dot(s, ss),
             pressure: s.walls.pressure,
-            gain: ss.servo_gain / (s.contact.stiffness * tc),
+            servo_time: ss.servo_time * tc,
             max_strain_rate: ss.max_strain_rate,
-            smoothing_time: ss.smoothing_time,
-            sigma_zz_smoothed: 0.0,
-            compacting: true,
             compacted_at_strain: None,
             stiffness: 0.0,
             strain_rate: 0.0,
@@ -210,11 +201,15 @@ pub fn build(
         .as_ref()
         .expect("a simple-shear scenario");
     let (grains, _) = loose_box(&loaded.scenario, ss);
-    Simulation::assemble_box(loaded, &grains, opts, resuming)
+    let mut sim = Simulation::assemble_box(loaded, &grains, opts, resuming)?;
+    // the build's initial list is not periodic in z: the first step's
+    // broad phase rebuilds it
+    sim.world.resource_mut::<NeighborList>().dirty = true;
+    Ok(sim)
 }
 
 /// A simple-shear simulation holding the given grains in a box of height
-/// `height` (tests), image shift 0, no compaction stage.
+/// `height` (tests), image shift 0.
 pub fn with_grains(
     loaded: &LoadedScenario,
     grains: &[GrainInit],
@@ -226,7 +221,6 @@ pub fn with_grains(
         let mut b = sim.world.resource_mut::<LeBox>();
         b.height = height;
         b.ref_height = height;
-        b.compacting = false;
     }
     sim.world.resource_mut::<NeighborList>().dirty = true;
     Ok(sim)
@@ -299,18 +293,11 @@ pub fn le_box_system(
     } else if b.shift < -0.5 * w {
         b.shift += w;
     }
-    let a = (dt / b.smoothing_time).min(1.0);
-    b.sigma_zz_smoothed += a * (b.sigma_zz - b.sigma_zz_smoothed);
-    if b.compacting && b.sigma_zz_smoothed >= b.pressure {
-        b.compacting = false;
+    if b.compacted_at_strain.is_none() && b.sigma_zz >= b.pressure {
         b.compacted_at_strain = Some(clock.strain);
     }
-    let rate = if b.compacting {
-        -b.max_strain_rate
-    } else {
-        (b.gain * (b.sigma_zz - b.pressure) / b.pressure)
-            .clamp(-b.max_strain_rate, b.max_strain_rate)
-    };
+    let rate = ((b.sigma_zz - b.pressure) / (b.servo_time * (b.stiffness + b.pressure)))
+        .clamp(-b.max_strain_rate, b.max_strain_rate);
     b.strain_rate = rate;
     let f = 1.0 + rate * dt;
     b.height *= f;
