@@ -9,6 +9,12 @@
 //! of the μ_2 form when it has at least 4 points, finite errors, an I_0
 //! inside its search range and a lower χ²/dof than the line; else the
 //! linear intercept.
+//!
+//! Runs of a simple-shear scenario (a Lees–Edwards box, no walls, see
+//! `crate::simple_shear`) give whole-box points from their
+//! `simple_shear.json`; they form their own series (`frictional_le`,
+//! `frictionless_le`), fitted alike, written to
+//! `calibration_simple_shear.csv`, and do not enter the walled μ_c.
 
 use super::data::{Numbers, RunData, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
@@ -34,6 +40,31 @@ pub struct ShearPoint {
     pub phi: (f64, f64),
     /// Bulk Z (all grains, as in `fig1`) and its error.
     pub z: (f64, f64),
+    /// A whole-box point of a Lees–Edwards simple-shear run (speed 0).
+    pub lees_edwards: bool,
+}
+
+/// The point of a simple-shear (Lees–Edwards) run, from its
+/// `simple_shear.json`.
+fn le_point(dir: &std::path::Path, mu_p: f64) -> Result<ShearPoint, GrainsError> {
+    let p = dir.join("simple_shear.json");
+    let io = |m: String| GrainsError::Io {
+        message: m,
+        path: p.display().to_string(),
+    };
+    let text = std::fs::read_to_string(&p).map_err(|e| io(format!("cannot read: {e}")))?;
+    let s: crate::simple_shear::SimpleShearSummary =
+        serde_json::from_str(&text).map_err(|e| io(format!("cannot parse: {e}")))?;
+    let m = |v: crate::simple_shear::observe::Measured| (v.value, v.error);
+    Ok(ShearPoint {
+        mu_p,
+        speed: 0.0,
+        i: m(s.inertial_number),
+        mu: m(s.mu),
+        phi: m(s.phi),
+        z: m(s.z),
+        lees_edwards: true,
+    })
 }
 
 /// Mean of a column over bins, weighted by 1/σ², with the standard error
@@ -64,6 +95,11 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
     let dir = figure_dir(opts, FigureName::Calibration);
     let mut pts = Vec::new();
     for (r, o) in runs.iter().zip(&outcomes) {
+        let mu_p = r.loaded.scenario.contact.friction;
+        if r.loaded.scenario.simple_shear.is_some() {
+            pts.push(le_point(&o.dir, mu_p)?);
+            continue;
+        }
         let d = RunData::read(&o.dir)?;
         let bins = d.inside(BULK_MARGIN);
         let m = |n: &str| bulk_mean(&d.col(n), &d.col(&format!("{n}_err")), &bins);
@@ -74,6 +110,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             mu: m("mu_eff"),
             phi: m("phi"),
             z: m("Z"),
+            lees_edwards: false,
         });
     }
     let mut numbers = Numbers::default();
@@ -101,17 +138,24 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         },
     ];
     let mut csv_cols: Vec<Vec<f64>> = vec![Vec::new(); 10];
-    for (c, (kind, frictional)) in [("frictional", true), ("frictionless", false)]
-        .into_iter()
-        .enumerate()
+    let mut le_cols: Vec<Vec<f64>> = vec![Vec::new(); 10];
+    for (c, (kind, frictional, le)) in [
+        ("frictional", true, false),
+        ("frictionless", false, false),
+        ("frictional_le", true, true),
+        ("frictionless_le", false, true),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let set: Vec<&ShearPoint> = pts
             .iter()
-            .filter(|p| (p.mu_p > 0.0) == frictional)
+            .filter(|p| (p.mu_p > 0.0) == frictional && p.lees_edwards == le)
             .collect();
         if set.is_empty() {
             continue;
         }
+        let cols = if le { &mut le_cols } else { &mut csv_cols };
         for p in &set {
             for (k, v) in [
                 p.mu_p, p.speed, p.i.0, p.i.1, p.mu.0, p.mu.1, p.phi.0, p.phi.1, p.z.0, p.z.1,
@@ -119,7 +163,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             .into_iter()
             .enumerate()
             {
-                csv_cols[k].push(v);
+                cols[k].push(v);
             }
         }
         let fit_pts: Vec<(f64, f64, Option<f64>)> =
@@ -212,13 +256,27 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         ],
         &csv_cols,
     )?;
+    let mut csvs = vec![csv];
+    if !le_cols[0].is_empty() {
+        let csv = dir.join("calibration_simple_shear.csv");
+        write_columns(
+            &csv,
+            "simple shear in a Lees–Edwards box (no walls): whole-box averages per run (errors: block errors)\n\
+             units: speed 0 (none); I, mu, phi dimensionless; Z contacts/grain",
+            &[
+                "mu_p", "speed", "I", "I_err", "mu", "mu_err", "phi", "phi_err", "Z", "Z_err",
+            ],
+            &le_cols,
+        )?;
+        csvs.push(csv);
+    }
     let panels: Vec<PanelKind> = panels.into_iter().map(PanelKind::Plot).collect();
     FigureOutput::finish(
         dir,
         FigureName::Calibration,
         &panels,
         (3, (1500, 500)),
-        vec![csv],
+        csvs,
         numbers,
         outcomes,
     )

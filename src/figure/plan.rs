@@ -35,6 +35,8 @@ pub struct Overrides {
     pub strain: Option<f64>,
     /// `walls.speed`.
     pub speed: Option<f64>,
+    /// `simple_shear.inertial_number` (a simple-shear scenario only).
+    pub inertial_number: Option<f64>,
     /// The amplitude f̂_z of the `BufferLayers` forcing.
     pub buffer_amplitude: Option<f64>,
     /// The amplitude f̂_x of the `MicroRheometer` forcing.
@@ -65,6 +67,7 @@ impl Overrides {
             warmup_strain,
             strain,
             speed,
+            inertial_number,
             buffer_amplitude,
             mr_amplitude,
             mr_half_height,
@@ -252,6 +255,17 @@ pub fn apply(
     if let Some(v) = set.speed {
         s.walls.speed = v;
     }
+    if let Some(v) = set.inertial_number {
+        match s.simple_shear.as_mut() {
+            Some(ss) => ss.inertial_number = v,
+            None => {
+                return Err((
+                    "inertial_number".into(),
+                    format!("the scenario `{}` has no simple_shear section", l.origin),
+                ));
+            }
+        }
+    }
     if let Some(v) = set.stiffness {
         s.contact.stiffness = v;
     }
@@ -345,6 +359,7 @@ pub fn apply(
             "run.warmup_strain" => "warmup_strain",
             "run.strain" => "strain",
             "walls.speed" => "speed",
+            "simple_shear.inertial_number" => "inertial_number",
             "contact.stiffness" => "stiffness",
             "contact.friction" => "friction",
             f if f.ends_with("amplitude") => "amplitude",
