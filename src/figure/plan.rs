@@ -412,6 +412,19 @@ mod tests {
         };
         let e = apply(&l, &bad, "x", "p").unwrap_err();
         assert_eq!(e.0, "speed", "{e:?}");
+        // the inertial number of a scenario without simple shear
+        let bad = Overrides {
+            inertial_number: Some(0.2),
+            ..Default::default()
+        };
+        assert_eq!(apply(&l, &bad, "x", "p").unwrap_err().0, "inertial_number");
+        let le = LoadedScenario::from_str(
+            r#"(grains: (count: 256), cell: (width: 16.0), simple_shear: (), observables: [])"#,
+            "le.ron",
+        )
+        .unwrap();
+        let o = apply(&le, &bad, "x", "p").unwrap();
+        assert_eq!(o.scenario.simple_shear.unwrap().inertial_number, 0.2);
         let q = Overrides {
             count: Some(1),
             strain: Some(2.0),
