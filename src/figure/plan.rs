@@ -45,6 +45,8 @@ pub struct Overrides {
     pub max_warmup_strain: Option<f64>,
     /// `walls.speed`.
     pub speed: Option<f64>,
+    /// `simple_shear.inertial_number` (a simple-shear scenario only).
+    pub inertial_number: Option<f64>,
     /// The amplitude f̂_z of the `BufferLayers` forcing.
     pub buffer_amplitude: Option<f64>,
     /// The amplitude f̂_x of the `MicroRheometer` forcing.
@@ -76,6 +78,7 @@ impl Overrides {
             strain,
             max_warmup_strain,
             speed,
+            inertial_number,
             buffer_amplitude,
             mr_amplitude,
             mr_half_height,
@@ -306,6 +309,17 @@ pub fn apply(
     if let Some(v) = set.speed {
         s.walls.speed = v;
     }
+    if let Some(v) = set.inertial_number {
+        match s.simple_shear.as_mut() {
+            Some(ss) => ss.inertial_number = v,
+            None => {
+                return Err((
+                    "inertial_number".into(),
+                    format!("the scenario `{}` has no simple_shear section", l.origin),
+                ));
+            }
+        }
+    }
     if let Some(v) = set.stiffness {
         s.contact.stiffness = v;
     }
@@ -400,6 +414,7 @@ pub fn apply(
             "run.strain" => "strain",
             "run.steady.max_warmup_strain" => "max_warmup_strain",
             "walls.speed" => "speed",
+            "simple_shear.inertial_number" => "inertial_number",
             "contact.stiffness" => "stiffness",
             "contact.friction" => "friction",
             f if f.ends_with("amplitude") => "amplitude",
@@ -452,6 +467,19 @@ mod tests {
         };
         let e = apply(&l, &bad, "x", "p").unwrap_err();
         assert_eq!(e.0, "speed", "{e:?}");
+        // the inertial number of a scenario without simple shear
+        let bad = Overrides {
+            inertial_number: Some(0.2),
+            ..Default::default()
+        };
+        assert_eq!(apply(&l, &bad, "x", "p").unwrap_err().0, "inertial_number");
+        let le = LoadedScenario::from_str(
+            r#"(grains: (count: 256), cell: (width: 16.0), simple_shear: (), observables: [])"#,
+            "le.ron",
+        )
+        .unwrap();
+        let o = apply(&le, &bad, "x", "p").unwrap();
+        assert_eq!(o.scenario.simple_shear.unwrap().inertial_number, 0.2);
         let q = Overrides {
             count: Some(1),
             strain: Some(2.0),

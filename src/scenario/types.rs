@@ -32,6 +32,52 @@ pub struct Scenario {
     pub plugins: Vec<PluginSpec>,
     /// Limits that stop a run that has gone unphysical.
     pub watchdog: WatchdogSpec,
+    /// Homogeneous simple shear without walls instead of the shear cell:
+    /// a box periodic in x and, through Lees–Edwards images, in z, sheared
+    /// at an imposed inertial number under the pressure `walls.pressure`
+    /// (see `crate::simple_shear`). Absent for the walled cell.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simple_shear: Option<SimpleShearSpec>,
+}
+
+/// Periodic simple shear at imposed pressure (Lees–Edwards boundaries, the
+/// box height servo-controlled to hold σ_zz = P, P = `walls.pressure`):
+/// the set-up of da Cruz et al. 2005 and Peyneau & Roux 2008. The run's
+/// strain is γ̇ t; `run.warmup_strain` (compaction included) is skipped
+/// by the averages, `run.strain` is measured.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimpleShearSpec {
+    /// Imposed inertial number I = γ̇ d / √(P/ρ) (d the mean diameter).
+    pub inertial_number: f64,
+    /// Relaxation time τ_s of the height servo, in contact times t_c:
+    /// ḣ/h = (σ_zz − P) / (τ_s (K + P)), K = Σ k_n d_z⁴/|d|² / (LH) over the
+    /// contacts, the affine stiffness dσ_zz/dε_zz of the packing (an upper
+    /// bound of the real one): a stress error relaxes in no less than τ_s,
+    /// however stiff the packing, and a loose one (K → 0) compacts fast.
+    pub servo_time: f64,
+    /// Largest |ḣ/h| (per time unit): the rate at which the loose start
+    /// compacts.
+    pub max_strain_rate: f64,
+    /// Sample `simple_shear.csv` and the averages every this many steps.
+    pub every: u64,
+    /// Bins of the velocity and density profiles over the box height.
+    pub bins: usize,
+    /// Fewest blocks of the block-averaging error bars.
+    pub blocks: usize,
+}
+
+impl Default for SimpleShearSpec {
+    fn default() -> Self {
+        Self {
+            inertial_number: 0.1,
+            servo_time: 2.0,
+            max_strain_rate: 0.1,
+            every: 50,
+            bins: 10,
+            blocks: 8,
+        }
+    }
 }
 
 /// Limits of the watchdog (see `watchdog`).
@@ -75,6 +121,7 @@ impl Default for Scenario {
             ],
             plugins: Vec::new(),
             watchdog: WatchdogSpec::default(),
+            simple_shear: None,
         }
     }
 }
