@@ -623,16 +623,20 @@ impl Simulation {
             total: max_steps,
             strain: 0.0,
         });
+        let s = &self.loaded.scenario;
+        let change = (ps.gap - ps.last_gap).abs() / ps.gap;
+        let steady = change < s.run.prepare_tolerance;
+        let loaded = (ps.sigma_mean - s.walls.pressure).abs() < 0.05 * s.walls.pressure;
         // the pistons bring the walls in fast; when the gap stops closing
-        // (they rebound off the jammed packing) the dashpot servo takes
-        // over and settles it
-        if ps.piston && ps.done > per_unit && top.vz - b.vz >= 0.0 {
+        // (they rebound off the jammed packing), or closes ten times slower
+        // than the convergence tolerance under P_w (two pistons can creep in
+        // together without ever rebounding), the dashpot servo takes over
+        // and settles it
+        let at_rest = change < 10.0 * s.run.prepare_tolerance && loaded;
+        if ps.piston && ps.done > per_unit && (top.vz - b.vz >= 0.0 || at_rest) {
             ps.piston = false;
             self.set_dashpot_servo();
         }
-        let s = &self.loaded.scenario;
-        let steady = (ps.gap - ps.last_gap).abs() / ps.gap < s.run.prepare_tolerance;
-        let loaded = (ps.sigma_mean - s.walls.pressure).abs() < 0.05 * s.walls.pressure;
         if steady && loaded && !ps.piston {
             ps.converged = true;
             ps.finished = true;

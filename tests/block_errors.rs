@@ -18,7 +18,14 @@
 //! the error too small by ≈ √(T_block/2τ_c), which fails the test once
 //! that is below 1/2.
 //!
-//! Recorded, not checked (measured here, 6 seeds, 2.5 strain units):
+//! γ̇_m was checked too until both walls became servo-controlled and the
+//! warm-up ran to steady state (2026-12-18): in that cell its block error
+//! is 0.40 of the seed scatter (per run 0.3–0.5): the centre's creep rate
+//! differs between seeds by more than its fluctuations within a run show,
+//! so a single run's error bar on γ̇_m does not hold, and the figures quote
+//! the seed scatter (`docs/reproduction.md`).
+//!
+//! Recorded, not checked (measured before that change, 6 seeds, 2.5 strain units):
 //! Z (block error ≈ 0.4 of the seed scatter), ζ (≈ 0.6), the gap (≈ 0.1)
 //! and the mean pressure (≈ 8). Between seeds the packing's density, and
 //! Z with it, differs by an amount that stays put over the whole run (each
@@ -69,8 +76,8 @@ fn block_errors_match_the_scatter_between_seeds() {
         "/tests/scenarios/stats/block_errors.ron"
     );
     let l = LoadedScenario::from_file(std::path::Path::new(path)).unwrap();
-    let checked = ["gammadot_m", "tau_mean"];
-    let recorded = ["Z_mean", "zeta_mean", "half_gap", "P_mean"];
+    let checked = ["tau_mean"];
+    let recorded = ["gammadot_m", "Z_mean", "zeta_mean", "half_gap", "P_mean"];
     let all: Vec<&str> = checked.iter().chain(&recorded).copied().collect();
     let runs: Vec<Vec<(f64, f64, bool)>> = (0..SEEDS)
         .map(|k| run(&l, l.scenario.seed + k, &all))

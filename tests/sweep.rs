@@ -290,7 +290,8 @@ fn sets_defaulted_nested_and_indexed_fields() {
     let e = set_fields(&base, &[("time.skn", "0.3")], "programmatic").unwrap_err();
     assert_eq!(e.field(), Some("time.skn"));
     assert!(
-        e.to_string().contains("its fields: dt_over_tc, skin"),
+        e.to_string()
+            .contains("its fields: dt_over_tc, prepare_dt_over_tc, skin"),
         "{e}"
     );
 }

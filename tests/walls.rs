@@ -156,9 +156,11 @@ fn warmup_ends_when_the_flow_is_steady() {
         v.strain, v.windows
     );
     assert!(v.steady, "{v:?}");
-    // at least the minimum warm-up and two windows, before the cap
+    // at least the minimum warm-up and two windows, before the cap; the
+    // windows are planned in steps at the gap when shearing starts, so a
+    // gap that dilates by a few % shortens them in strain by as much
     assert!(
-        v.strain >= 0.5 + 2.0 * 0.5 - 1e-6 && v.strain < 10.0,
+        v.strain >= 0.95 * (0.5 + 2.0 * 0.5) && v.strain < 10.0,
         "{}",
         v.strain
     );
