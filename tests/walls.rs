@@ -27,17 +27,17 @@ fn load(s: &Scenario) -> LoadedScenario {
     LoadedScenario::from_str(&text, &format!("{}.ron", s.name)).unwrap()
 }
 
+/// A one-thread simulation of a scenario.
+fn sim(s: &Scenario) -> Simulation {
+    let opts = SimOptions {
+        threads: 1,
+        ..Default::default()
+    };
+    Simulation::new(&load(s), &opts).unwrap()
+}
+
 fn run(s: &Scenario) -> grains::sim::Meta {
-    let l = load(s);
-    let mut sim = Simulation::new(
-        &l,
-        &SimOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    sim.run_to_end(None).unwrap()
+    sim(s).run_to_end(None).unwrap()
 }
 
 /// Both walls loaded and equally loaded while measuring.
@@ -140,15 +140,7 @@ fn warmup_ends_when_the_flow_is_steady() {
     let st = s.run.steady.as_mut().unwrap();
     st.window_strain = 0.5;
     st.max_warmup_strain = 10.0;
-    let l = load(&s);
-    let mut sim = Simulation::new(
-        &l,
-        &SimOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut sim = sim(&s);
     let m = sim.run_to_end(None).unwrap();
     let v = m.steady.expect("a verdict");
     eprintln!(
@@ -207,15 +199,7 @@ fn the_bottom_wall_can_still_be_fixed() {
     let mut s = small();
     s.walls.servo = grains::scenario::ServoWalls::Top;
     s.run.steady = None;
-    let l = load(&s);
-    let mut sim = Simulation::new(
-        &l,
-        &SimOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut sim = sim(&s);
     let z0 = sim.walls().unwrap().0.z;
     sim.run_to_end(None).unwrap();
     let (b, t) = sim.walls().unwrap();
