@@ -896,7 +896,8 @@ impl Simulation {
                         .flatten()
                         .map(|st| {
                             st.verdict.clone().or_else(|| {
-                                (rs.stage_done >= total)
+                                // a cell that does not shear (V = 0) has no warm-up to judge
+                                (rs.stage_done >= total && total > 0)
                                     .then(|| st.not_steady(self.clock().step, self.clock().strain))
                             })
                         });
