@@ -20,7 +20,7 @@
 //!
 //! γ̇_m was checked too until both walls became servo-controlled and the
 //! warm-up ran to steady state (2026-12-18): in that cell its block error
-//! is 0.40 of the seed scatter (per run 0.3–0.5): the centre's creep rate
+//! is 0.34–0.40 of the seed scatter (per run 0.1–0.5): the centre's creep rate
 //! differs between seeds by more than its fluctuations within a run show,
 //! so a single run's error bar on γ̇_m does not hold, and the figures quote
 //! the seed scatter (`docs/reproduction.md`).

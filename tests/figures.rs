@@ -200,8 +200,8 @@ fn fig2_micro_rheometer_with_the_solver() {
     // the band creeps far slower than at the boundary. Its sign is not
     // checked: since both walls hold P_w and the warm-up runs to steady
     // state (2026-12-18) the quick cell's centre measures γ̇_m = +1.9e-3 ±
-    // 0.9e-3 where the step solution and the solver predict −7.2e-3 and
-    // −5.0e-3 (before: negative, as predicted) — an open discrepancy the
+    // 0.9e-3 where the step solution and the solver predict −7.0e-3 and
+    // −4.8e-3 with the quick ν = 2.6 (before: negative, as predicted) — an open discrepancy the
     // full-size runs must settle (issue "Physics")
     let (gm, gb) = (num(n, "gammadot_m"), num(n, "gammadot_b"));
     assert!(gm.abs() < 0.5 * gb, "γ̇_m = {gm}, γ̇_b = {gb}");
@@ -234,26 +234,17 @@ fn fig3_response_is_linear_in_gammadot_b() {
     let s = n.get("log_slope_vs_1_minus_Ym").unwrap();
     eprintln!("d ln γ̇_m / d(1 − |Y_m|) = {s:?}");
     assert!(s.v.is_finite() && s.e.is_finite(), "{s:?}");
-    // the theory curves: since 2026-12-18 (both walls servoed, steady
-    // warm-up, ν ≈ 2.7 from the quick ell) the curve of the first H_b has no
-    // finite positive point (not yet understood); at least one curve must
-    // be drawn
     let th = Table::read(&out.csv[1]).unwrap();
-    let drawn = th
-        .names
-        .iter()
-        .enumerate()
-        .skip(1)
-        .filter(|&(k, name)| {
-            let finite = th.cols[k]
-                .iter()
-                .filter(|v| v.is_finite() && **v > 0.0)
-                .count();
-            eprintln!("theory curve {name}: {finite} finite points");
-            finite > 50
-        })
-        .count();
-    assert!(drawn >= 1, "no theory curve drawn");
+    for (k, name) in th.names.iter().enumerate().skip(1) {
+        let finite = th.cols[k]
+            .iter()
+            .filter(|v| v.is_finite() && **v > 0.0)
+            .count();
+        assert!(
+            finite > 50,
+            "theory curve {name} has {finite} finite points"
+        );
+    }
 }
 
 #[test]
@@ -271,7 +262,8 @@ fn fig4_soft_grains_are_intermittent() {
     }
     // the soft system's ⟨Γ̇⟩ fluctuates more. Its fatter tails (kurtosis)
     // are no longer seen in the quick cells since 2026-12-18 (both walls
-    // servoed, steady warm-up): kurtosis soft −0.30 against hard 1.81 —
+    // servoed, steady warm-up): kurtosis soft −0.30 against hard −0.26 (1.81 in
+    // an intermediate build) —
     // recorded, for the full runs to settle
     let (kh, ks) = (num(n, "hard_kurtosis_mean"), num(n, "soft_kurtosis_mean"));
     eprintln!("kurtosis of <Γ̇>: soft {ks}, hard {kh}");
