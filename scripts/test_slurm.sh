@@ -55,7 +55,7 @@ cat >"$WORK/tiny.ron" <<'EOF'
     grains: (count: 60),
     cell: (width: 8.0),
     walls: (speed: 1.0),
-    run: (warmup_strain: 0.1, strain: 0.15, max_prepare_time: 20.0),
+    run: (warmup_strain: 0.1, steady: None, strain: 0.15, max_prepare_time: 20.0),
     observables: [
         TimeSeries(every: 50),
         Rheology(every: 20, write_every: 50, mu_c: 0.3),
