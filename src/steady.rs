@@ -251,13 +251,11 @@ fn quantities(store: &GrainStore, walls: &Query<&WallBody>) -> [f64; NQ] {
     // central half: least-squares slope of u_x(z); quarters: mean u_x
     let (mut n, mut sz, mut su, mut szz, mut szu) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let mut quarter = [(0.0f64, 0.0f64); 4];
-    let mut ke = 0.0;
     for k in 0..store.len() {
         if store.body[k] != FREE {
             continue;
         }
         let (p, v) = (store.pos[k], store.vel[k]);
-        ke += 0.5 * store.mass[k] * v.length_squared();
         let u = (p.y - zb) / gap;
         let j = ((u * 4.0).max(0.0) as usize).min(3);
         quarter[j].0 += v.x;
@@ -271,7 +269,7 @@ fn quantities(store: &GrainStore, walls: &Query<&WallBody>) -> [f64; NQ] {
             szu += z * v.x;
         }
     }
-    q[5] = ke;
+    q[5] = store.kinetic_energy().0;
     let den = n * szz - sz * sz;
     q[6] = if den > 0.0 {
         (n * szu - sz * su) / den
