@@ -33,7 +33,8 @@ enum Cmd {
         /// Run folder (default: runs/<scenario name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (0 = auto: 1 below 20 000 disks, else all cores).
+        /// Worker threads (0 = auto: one thread or all cores, whichever runs
+        /// the first steps faster; the result is the same for any count).
         #[arg(long, default_value_t = 0)]
         threads: usize,
         /// Measured shear steps (replaces the scenario's `run.strain`).
@@ -76,7 +77,7 @@ enum Cmd {
         /// Timed shear steps.
         #[arg(long, default_value_t = 20000)]
         steps: u64,
-        /// Worker threads (0 = auto: 1 below 20 000 disks, else all cores).
+        /// Worker threads (0 = auto: measured on the first steps, as `run`).
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Steps of shear before timing.
@@ -262,11 +263,15 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
             }
             eprintln!(
-                "grains: {} ({} grains, dt = {:.3e}, {} threads) -> {}",
+                "grains: {} ({} grains, dt = {:.3e}, {}) -> {}",
                 l.origin,
                 sim.store().n_free,
                 l.derived.dt,
-                sim.threads,
+                if threads == 0 && sim.thread_choice.is_none() && sim.threads > 1 {
+                    format!("threads: 1 or {}, measured on the first steps", sim.threads)
+                } else {
+                    format!("{} threads", sim.threads)
+                },
                 out.display()
             );
             let mut reporter = Reporter::new();
@@ -294,6 +299,20 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 meta.particle_steps_per_second,
                 out.display()
             );
+            if let Some(c) = &meta.thread_probe {
+                let (probes, on) = meta.thread_probes;
+                eprintln!(
+                    "grains: threads chosen by {probes} probe(s): {} steps on 1 thread, {} on {}; \
+                     the last probe took {:.0} µs per step on 1 thread, {:.0} µs on {} \
+                     (meta.json: thread_probe)",
+                    on[0],
+                    on[1],
+                    c.cores,
+                    1e-3 * c.ns_per_step_one,
+                    1e-3 * c.ns_per_step_all,
+                    c.cores
+                );
+            }
             if let Some(st) = &meta.steady {
                 if st.steady {
                     eprintln!(

@@ -33,6 +33,7 @@ pub mod store;
 pub mod study;
 pub mod sweep;
 pub mod theory;
+pub mod thread_probe;
 pub mod walls;
 pub mod watchdog;
 

@@ -13,6 +13,7 @@ use crate::plugin::{PluginRegistry, SimBuilder, SimPlugin, SystemInfo};
 use crate::scenario::LoadedScenario;
 use crate::schedule::{StepSet, step_schedule};
 use crate::store::{FREE, GrainInit, GrainStore};
+use crate::thread_probe::{Slot, ThreadChoice, ThreadProbe};
 use crate::walls::{ServoTarget, WallBody};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -21,14 +22,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// With `threads: 0`, cells with fewer disks than this run on one thread.
-pub const AUTO_PARALLEL_MIN_GRAINS: usize = 20_000;
-
 /// How to run: threads, output folder, extra plugins.
 #[derive(Clone, Default)]
 pub struct SimOptions {
-    /// Worker threads for the heavy systems (0 = auto: one thread below
-    /// [`AUTO_PARALLEL_MIN_GRAINS`] disks, all cores above).
+    /// Worker threads for the heavy systems (0 = auto: measured on the run's
+    /// first steps, one thread or all cores, see [`crate::thread_probe`]).
     pub threads: usize,
     /// The run folder; `None` writes nothing (tests).
     pub out_dir: Option<PathBuf>,
@@ -54,6 +52,10 @@ pub struct Simulation {
     has_walls: bool,
     persisted: Vec<Persisted>,
     last_checkpoint: Option<CheckpointInfo>,
+    /// The automatic thread count's probe, while it runs.
+    probe: Option<ThreadProbe>,
+    /// What the probe measured and chose, once it has.
+    pub thread_choice: Option<ThreadChoice>,
 }
 
 /// Result of the compression phase.
@@ -96,6 +98,11 @@ pub struct Meta {
     pub shear_steps: u64,
     /// Threads.
     pub threads: usize,
+    /// The automatic thread count's last measurement, when the run probed it.
+    pub thread_probe: Option<ThreadChoice>,
+    /// Probes of the automatic thread count, and the steps run on one thread
+    /// and on all cores (this session).
+    pub thread_probes: (u32, [u64; 2]),
     /// Wall-clock seconds of the whole run.
     pub wall_seconds: f64,
     /// Mobile grains × steps / wall seconds.
@@ -453,18 +460,19 @@ impl Simulation {
                 .position(|x| format!("{x:?}") == si.set)
                 .unwrap_or(99)
         });
-        let threads = if opts.threads == 0 {
-            // auto: below ~20 000 disks a step is too short for a second
-            // thread to pay for rayon's hand-offs (see docs/performance.md)
-            if grains.len() < AUTO_PARALLEL_MIN_GRAINS {
-                1
-            } else {
-                std::thread::available_parallelism()
-                    .map(|n| n.get())
-                    .unwrap_or(1)
-            }
-        } else {
-            opts.threads
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let (threads, probe) = match opts.threads {
+            // auto on one core: nothing to measure
+            0 if cores == 1 => (1, None),
+            // auto: both pools run the first steps in turn, the faster keeps the run
+            0 => (
+                cores,
+                Some(ThreadProbe::new(cores).map_err(|e| GrainsError::Io {
+                    message: format!("cannot start a one-thread pool: {e}"),
+                    path: String::new(),
+                })?),
+            ),
+            t => (t, None),
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -484,6 +492,8 @@ impl Simulation {
             has_walls: wall_z.is_some(),
             persisted,
             last_checkpoint: None,
+            probe,
+            thread_choice: None,
         };
         // compute the forces of the initial state, so the first half kick is right
         sim.initial_forces();
@@ -503,18 +513,43 @@ impl Simulation {
 
     /// Advance `n` steps, or fewer if the watchdog trips.
     pub fn steps(&mut self, n: u64) {
-        let (world, schedule) = (&mut self.world, &mut self.schedule);
-        self.pool.install(|| {
-            for _ in 0..n {
-                schedule.run(world);
-                if world
-                    .get_resource::<crate::watchdog::Watchdog>()
-                    .is_some_and(|w| w.tripped.is_some())
-                {
-                    break;
+        let Some(probe) = self.probe.as_mut() else {
+            run_steps(&mut self.world, &mut self.schedule, &self.pool, n);
+            return;
+        };
+        let mut left = n;
+        while left > 0 {
+            let (done, k) = match probe.next(left) {
+                Slot::Untimed(k) => {
+                    let done = run_steps(&mut self.world, &mut self.schedule, &self.pool, k);
+                    probe.book_untimed(done);
+                    (done, k)
                 }
+                Slot::Timed { turn, steps, spare } => {
+                    let pool = if spare { &probe.spare } else { &self.pool };
+                    let start = Instant::now();
+                    let done = run_steps(&mut self.world, &mut self.schedule, pool, steps);
+                    if let Some(choice) = probe.book(turn, done, start) {
+                        probe.swap_to(&mut self.pool, choice.threads);
+                        self.threads = choice.threads;
+                        self.thread_choice = Some(choice);
+                    }
+                    (done, steps)
+                }
+            };
+            if done < k {
+                return; // the watchdog tripped
             }
-        });
+            left -= k;
+        }
+    }
+
+    /// Probes of the automatic thread count so far, and the steps run on one
+    /// thread and on all cores (zeros without a probe).
+    pub fn thread_probes(&self) -> (u32, [u64; 2]) {
+        self.probe
+            .as_ref()
+            .map_or((0, [0; 2]), |p| (p.probes, p.steps_on))
     }
 
     /// Why the watchdog stopped the run, if it did.
@@ -713,6 +748,8 @@ impl Simulation {
             steps: clock.step,
             shear_steps,
             threads: self.threads,
+            thread_probe: self.thread_choice,
+            thread_probes: self.thread_probes(),
             wall_seconds: wall,
             particle_steps_per_second: if wall > 0.0 {
                 st.n_free as f64 * clock.step as f64 / wall
@@ -1135,6 +1172,23 @@ impl Simulation {
 
 /// Shear strain bookkeeping: γ += 2V dt / gap each shearing step.
 struct StrainPlugin;
+
+/// Run up to `n` steps of `schedule` on `pool`, stopping early if the
+/// watchdog trips; returns the steps run.
+fn run_steps(world: &mut World, schedule: &mut Schedule, pool: &rayon::ThreadPool, n: u64) -> u64 {
+    pool.install(|| {
+        for k in 0..n {
+            schedule.run(world);
+            if world
+                .get_resource::<crate::watchdog::Watchdog>()
+                .is_some_and(|w| w.tripped.is_some())
+            {
+                return k + 1;
+            }
+        }
+        n
+    })
+}
 
 fn strain_system(mut clock: ResMut<Clock>, walls: Query<&WallBody>) {
     if clock.phase == Phase::Prepare {

@@ -266,6 +266,51 @@ fn resumed_on_other_thread_counts_is_bit_identical() {
     }
 }
 
+/// The automatic thread count (`threads: 0`) runs its probe's chunks on one
+/// thread and on all cores in turn: the run stays bit-identical to the
+/// one-thread run, and the probe books every step on one pool or the other.
+#[test]
+fn auto_thread_probe_is_bit_identical() {
+    let l = LoadedScenario::from_str(WIDE, "ckpt_wide.ron").unwrap();
+    let da = fresh_dir("auto_one");
+    let mut one = Simulation::new(&l, &opts(&da)).unwrap();
+    one.run_to_end(Some(&da)).unwrap();
+    let db = fresh_dir("auto_probe");
+    let mut auto = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 0,
+            ..opts(&db)
+        },
+    )
+    .unwrap();
+    let m = auto.run_to_end(Some(&db)).unwrap();
+    assert_eq!(m.status, "completed");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores > 1 {
+        let c = m
+            .thread_probe
+            .expect("a probe on a machine with several cores");
+        assert!(c.threads == 1 || c.threads == cores);
+        assert!(c.ns_per_step_one > 0.0 && c.ns_per_step_all > 0.0);
+        let (probes, on) = m.thread_probes;
+        assert!(probes >= 1);
+        // each pool ran the probe's chunks: 4 × 200 steps at least
+        assert!(on[0] >= 800 && on[1] >= 800, "{on:?}");
+        assert_eq!(on[0] + on[1], m.steps);
+    } else {
+        assert!(m.thread_probe.is_none());
+    }
+    assert_same_store(&one, &auto);
+    assert_same_state(&mut one, &mut auto);
+    drop(one);
+    drop(auto);
+    assert_eq!(outputs(&da), outputs(&db), "outputs differ");
+    for d in [da, db] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn restart_without_the_contact_history_diverges() {
     // the comparison above can fail: lose one piece of state (the tangential
