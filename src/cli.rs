@@ -9,8 +9,6 @@ use crate::sim::{Progress, RunOverrides, SimOptions, Simulation};
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -130,6 +128,57 @@ pub fn main_with(registry: PluginRegistry) -> i32 {
     }
 }
 
+/// `Some(what meta.json says)` when the run folder holds a completed run.
+fn completed_run(dir: &std::path::Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("meta.json")).ok()?;
+    let meta: serde_json::Value = serde_json::from_str(&text).ok()?;
+    (meta.get("status")?.as_str()? == "completed").then(|| {
+        format!(
+            "meta.json: status completed after {} steps, strain {:.4}",
+            meta.get("steps").and_then(|v| v.as_u64()).unwrap_or(0),
+            meta.get("strain")
+                .and_then(|v| v.as_f64())
+                .unwrap_or(f64::NAN)
+        )
+    })
+}
+
+/// Refuse to resume a checkpoint in a folder whose `scenario.ron` (written
+/// by the run that made the folder) is another scenario: the outputs would
+/// go on with another run's rows. A folder without `scenario.ron` (a
+/// checkpoint copied into an empty folder, to branch on purpose) is fine.
+fn same_run(
+    dir: &std::path::Path,
+    l: &LoadedScenario,
+    checkpoint: &std::path::Path,
+) -> Result<(), GrainsError> {
+    let p = dir.join("scenario.ron");
+    let Ok(folder) = std::fs::read_to_string(&p) else {
+        return Ok(());
+    };
+    let ours = l.resolved_ron();
+    if folder == ours {
+        return Ok(());
+    }
+    let line = folder
+        .lines()
+        .zip(ours.lines())
+        .position(|(a, b)| a != b)
+        .map_or(folder.lines().count().min(ours.lines().count()), |k| k);
+    Err(GrainsError::Checkpoint {
+        path: checkpoint.display().to_string(),
+        message: format!(
+            "it belongs to another run than this folder's: {} differs from the checkpoint's \
+             scenario from line {} on (`{}` against `{}`); to continue that checkpoint on purpose, \
+             copy it alone into an empty folder and resume there",
+            p.display(),
+            line + 1,
+            folder.lines().nth(line).unwrap_or("").trim(),
+            ours.lines().nth(line).unwrap_or("").trim()
+        ),
+    })
+}
+
 fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
     match cli.cmd {
         Cmd::Check { scenario } => {
@@ -212,6 +261,15 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                         Some(p) => LoadedScenario::from_file(p)?,
                         None => LoadedScenario::from_str(&ck.header.scenario, &ck.header.origin)?,
                     };
+                    if let Some(done) = completed_run(&dir) {
+                        eprintln!(
+                            "grains: {} is a completed run ({done}); nothing to resume \
+                             (to go further, run a scenario with a longer `run.strain` in \
+                             another folder)",
+                            dir.display()
+                        );
+                        return Ok(());
+                    }
                     let opts = SimOptions {
                         threads,
                         out_dir: Some(dir.clone()),
@@ -226,6 +284,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                         }
                         e => e,
                     })?;
+                    same_run(&dir, &l, &path)?;
                     eprintln!(
                         "grains: resuming {} at step {} ({})",
                         dir.display(),
@@ -255,13 +314,10 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                     (l, out, sim)
                 }
             };
-            let stop = Arc::new(AtomicBool::new(false));
-            {
-                // Ctrl-C, SIGTERM and SIGHUP: stop at the next chunk, write
-                // the checkpoint, finish the files, status `interrupted`
-                let s = stop.clone();
-                let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
-            }
+            // Ctrl-C, SIGTERM and SIGHUP: stop at the next chunk, write the
+            // checkpoint, finish the files, status `interrupted`, exit 128 + N
+            let signals = crate::signals::StopSignals::install();
+            let stop = signals.stop.clone();
             eprintln!(
                 "grains: {} ({} grains, dt = {:.3e}, {}) -> {}",
                 l.origin,
@@ -348,10 +404,17 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 );
             }
             if meta.status == "interrupted" {
-                eprintln!(
-                    "grains: checkpoint written; continue with `grains run --resume {}`",
+                let how = format!(
+                    "checkpoint written; continue with `grains run --resume {}`",
                     out.display()
                 );
+                if let Some(signal) = signals.caught() {
+                    return Err(GrainsError::Interrupted {
+                        signal,
+                        message: how,
+                    });
+                }
+                eprintln!("grains: {how}");
             }
             Ok(())
         }

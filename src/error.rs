@@ -66,6 +66,14 @@ pub enum GrainsError {
         /// What is wrong.
         message: String,
     },
+    /// A run stopped by a signal (SIGINT, SIGTERM, SIGHUP) after writing its
+    /// checkpoint and outputs: exit status 128 + the signal number.
+    Interrupted {
+        /// The signal number.
+        signal: i32,
+        /// How to go on.
+        message: String,
+    },
     /// A plugin named by the scenario that this binary does not have.
     UnknownPlugin {
         /// The file.
@@ -91,11 +99,13 @@ impl GrainsError {
     }
 
     /// The process exit status for this error: 2 for bad input, 1 for I/O,
-    /// 3 for a run the watchdog stopped.
+    /// 3 for a run the watchdog stopped, 128 + N for a run stopped by
+    /// signal N (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP).
     pub fn exit_code(&self) -> i32 {
         match self {
             GrainsError::Io { .. } => 1,
             GrainsError::Halted { .. } => 3,
+            GrainsError::Interrupted { signal, .. } => 128 + signal,
             _ => 2,
         }
     }
@@ -125,6 +135,11 @@ impl fmt::Display for GrainsError {
             } => write!(f, "{origin}:{position}: field `{field}`: {message}"),
             GrainsError::Io { message, path } => write!(f, "{path}: {message}"),
             GrainsError::Halted { message } => write!(f, "run stopped: {message}"),
+            GrainsError::Interrupted { signal, message } => write!(
+                f,
+                "interrupted by {}: {message}",
+                crate::signals::name(*signal)
+            ),
             GrainsError::Checkpoint { path, message } if path.is_empty() => {
                 write!(f, "checkpoint: {message}")
             }

@@ -26,6 +26,7 @@ pub mod plugin;
 pub mod prepare;
 pub mod scenario;
 pub mod schedule;
+pub mod signals;
 pub mod sim;
 pub mod simple_shear;
 pub mod steady;

@@ -76,6 +76,10 @@ fn meta_core(dir: &Path) -> serde_json::Value {
         "sessions",
         "origin",
         "last_checkpoint",
+        // the automatic thread count's choice and timings
+        "threads",
+        "thread_probe",
+        "thread_probes",
     ] {
         assert!(o.remove(k).is_some(), "meta.json lacks {k}");
     }
@@ -398,7 +402,12 @@ fn sigterm_or_sigkill_then_resume_matches_an_uninterrupted_run() {
         .unwrap();
     assert!(k.success());
     let st = child.wait().unwrap();
-    assert!(st.success(), "SIGTERM ends the run cleanly: {st:?}");
+    // a clean stop, but not a completed run: 128 + SIGTERM (15)
+    assert_eq!(
+        st.code(),
+        Some(143),
+        "SIGTERM ends the run with 143: {st:?}"
+    );
     let meta = std::fs::read_to_string(db.join("meta.json")).unwrap();
     assert!(meta.contains("\"status\": \"interrupted\""), "{meta}");
     let h = Checkpoint::read(&ck).unwrap().header;
@@ -439,6 +448,58 @@ fn sigterm_or_sigkill_then_resume_matches_an_uninterrupted_run() {
         String::from_utf8_lossy(&st.stderr)
     );
     assert_same_outputs(&da, &dc);
+
+    // resuming the completed run says so and changes nothing
+    let before = outputs(&da);
+    let st = grains_bin()
+        .args(["run", "--resume", da.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{err}");
+    assert!(err.contains("is a completed run"), "{err}");
+    assert_eq!(
+        before,
+        outputs(&da),
+        "a completed run's outputs are left alone"
+    );
+
+    // another run's checkpoint copied into this folder is refused (exit 2),
+    // naming the first line where the two scenarios differ
+    let other = base.join("other.ron");
+    std::fs::write(&other, SCENARIO.replacen("seed: ", "seed: 1", 1)).unwrap();
+    assert_ne!(
+        std::fs::read(&other).unwrap(),
+        std::fs::read(&scen).unwrap()
+    );
+    let de = base.join("other");
+    let mut child = grains_bin()
+        .args([
+            "run",
+            other.to_str().unwrap(),
+            "--out",
+            de.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    past_first_checkpoint(&mut child, &de);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let mut m = std::fs::read_to_string(db.join("meta.json")).unwrap();
+    m = m.replace("\"status\": \"completed\"", "\"status\": \"interrupted\"");
+    std::fs::write(db.join("meta.json"), m).unwrap();
+    std::fs::copy(de.join(CHECKPOINT_FILE), db.join(CHECKPOINT_FILE)).unwrap();
+    let st = grains_bin()
+        .args(["run", "--resume", db.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(st.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("belongs to another run") && err.contains("seed"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(base);
 }
 

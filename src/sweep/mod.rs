@@ -647,15 +647,11 @@ pub fn command(
         );
         return Ok(());
     }
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    {
-        let s = stop.clone();
-        let _ = ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed));
-    }
+    let signals = crate::signals::StopSignals::install();
     let opts = RunOptions {
         jobs: args.jobs,
         registry,
-        stop: Some(stop),
+        stop: Some(signals.stop.clone()),
         on_event: None,
     };
     let table = run(&sweep, &out, &opts)?;
@@ -667,6 +663,16 @@ pub fn command(
         table.rows.len(),
         out.join("results.csv").display()
     );
+    if let Some(signal) = signals.caught() {
+        return Err(GrainsError::Interrupted {
+            signal,
+            message: format!(
+                "the unfinished points are resumable: run `grains sweep {} --out {}` again",
+                args.sweep.display(),
+                out.display()
+            ),
+        });
+    }
     Ok(())
 }
 
