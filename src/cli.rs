@@ -33,13 +33,13 @@ enum Cmd {
         out: Option<PathBuf>,
         /// Worker threads (0 = auto: one thread or all cores, whichever runs
         /// the first steps faster; the result is the same for any count).
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = thread_count)]
         threads: usize,
         /// Measured shear steps (replaces the scenario's `run.strain`).
-        #[arg(long)]
+        #[arg(long, value_parser = step_count)]
         steps: Option<u64>,
         /// Measured shear strain (replaces `run.strain`).
-        #[arg(long)]
+        #[arg(long, value_parser = strain_value)]
         strain: Option<f64>,
         /// Continue the run in this folder from its checkpoint (with the
         /// scenario and plan it was started with, and its thread count
@@ -76,7 +76,7 @@ enum Cmd {
         #[arg(long, default_value_t = 20000)]
         steps: u64,
         /// Worker threads (0 = auto: measured on the first steps, as `run`).
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = thread_count)]
         threads: usize,
         /// Steps of shear before timing.
         #[arg(long, default_value_t = 5000)]
@@ -126,6 +126,46 @@ pub fn main_with(registry: PluginRegistry) -> i32 {
             e.exit_code()
         }
     }
+}
+
+/// Most steps `--steps` may ask for (10¹²: about a day of a million-grain
+/// cell at 10⁷ particle-steps per second per core, times ten thousand).
+pub const MAX_STEPS: u64 = 1_000_000_000_000;
+/// Most wall strain `--strain` may ask for (the longest figure run is ~10²).
+pub const MAX_STRAIN: f64 = 1e6;
+
+/// `--threads`: 0 (auto) up to 4 threads per core; more only oversubscribes
+/// the machine (and thousands of threads fail to start).
+fn thread_count(s: &str) -> Result<usize, String> {
+    let n: usize = s.parse().map_err(|e| format!("{e}"))?;
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if n > 4 * cores.max(1) {
+        return Err(format!(
+            "{n} threads on a machine with {cores} cores: at most {} (4 per core), or 0 for auto",
+            4 * cores
+        ));
+    }
+    Ok(n)
+}
+
+/// `--steps`: 1 to [`MAX_STEPS`].
+fn step_count(s: &str) -> Result<u64, String> {
+    let n: u64 = s.parse().map_err(|e| format!("{e}"))?;
+    if n == 0 || n > MAX_STEPS {
+        return Err(format!("{n} steps: give 1 to {MAX_STEPS}"));
+    }
+    Ok(n)
+}
+
+/// `--strain`: a finite wall strain in (0, [`MAX_STRAIN`]].
+fn strain_value(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if !(x.is_finite() && x > 0.0 && x <= MAX_STRAIN) {
+        return Err(format!(
+            "{s}: the measured strain must be a finite number in (0, {MAX_STRAIN:e}]"
+        ));
+    }
+    Ok(x)
 }
 
 /// `Some(what meta.json says)` when the run folder holds a completed run.

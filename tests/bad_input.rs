@@ -999,3 +999,31 @@ fn absent_field_is_not_located_in_a_later_section() {
         other => panic!("expected Invalid, got {other:?}"),
     }
 }
+
+/// Command-line values that would plan no measurement or 2⁶⁴ steps, or start
+/// a hundred thousand threads, are refused by the parser: exit 2, the flag
+/// named, nothing run.
+#[test]
+fn absurd_command_line_values_are_refused() {
+    let dir = std::env::temp_dir().join(format!("grains-badcli-{}", std::process::id()));
+    for args in [
+        &["--strain", "nan"][..],
+        &["--strain", "inf"],
+        &["--strain", "1e308"],
+        &["--strain=-1"],
+        &["--steps", "18446744073709551615"],
+        &["--steps", "0"],
+        &["--threads", "100000"],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+            .args(["run", "--out", dir.to_str().unwrap()])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        let flag = args[0].split("=").next().unwrap();
+        assert!(err.contains(flag), "{args:?}: {err}");
+        assert!(!dir.exists(), "{args:?} ran something");
+    }
+}
