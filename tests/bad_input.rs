@@ -1027,3 +1027,27 @@ fn absurd_command_line_values_are_refused() {
         assert!(!dir.exists(), "{args:?} ran something");
     }
 }
+
+/// A scenario or sweep file that is not UTF-8 is bad input (exit 2, a syntax
+/// error at the line and column of the first bad byte, with its offset), not
+/// an I/O failure.
+#[test]
+fn non_utf8_files_are_bad_input_with_their_position() {
+    let dir = std::env::temp_dir().join(format!("grains-utf8-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("bad.ron");
+    std::fs::write(&p, b"(\n  name: \"x\xff\",\n)\n").unwrap();
+    let e = LoadedScenario::from_file(&p).err().expect("refused");
+    assert_eq!(e.exit_code(), 2, "{e}");
+    let m = e.to_string();
+    assert!(
+        m.contains("bad.ron:2:11") && m.contains("byte 12") && m.contains("UTF-8"),
+        "{m}"
+    );
+    let s = dir.join("bad.sweep.ron");
+    std::fs::write(&s, b"(base: \"x.ron\", \xc3\x28)").unwrap();
+    let e = grains::sweep::load(&s).err().expect("refused");
+    assert_eq!(e.exit_code(), 2, "{e}");
+    assert!(e.to_string().contains(":1:17"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
+}

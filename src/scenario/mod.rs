@@ -41,6 +41,38 @@ pub struct LoadedScenario {
     pub source: String,
 }
 
+/// A scenario file's bytes as text: bytes that are not UTF-8 are bad input
+/// (exit 2), named by their line, column and byte offset.
+pub fn text_of(bytes: Vec<u8>, origin: &str) -> Result<String, GrainsError> {
+    String::from_utf8(bytes).map_err(|e| {
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        let before = &bytes[..at];
+        let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+        let line_start = before
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |k| k + 1);
+        // columns count characters, as the parser's do
+        let col = String::from_utf8_lossy(&before[line_start..])
+            .chars()
+            .count()
+            + 1;
+        GrainsError::Syntax {
+            origin: origin.to_string(),
+            position: Position {
+                line: Some(line),
+                col: Some(col),
+            },
+            message: format!(
+                "the file is not UTF-8 text: byte {at} (0x{:02x}) does not start a valid \
+                 character; scenario files are RON, UTF-8 encoded",
+                bytes[at]
+            ),
+        }
+    })
+}
+
 impl LoadedScenario {
     /// Parse and validate RON text; `origin` names the file in messages.
     pub fn from_str(source: &str, origin: &str) -> Result<Self, GrainsError> {
@@ -59,10 +91,11 @@ impl LoadedScenario {
     /// Read, parse and validate a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, GrainsError> {
         let origin = path.display().to_string();
-        let source = std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
+        let bytes = std::fs::read(path).map_err(|e| GrainsError::Io {
             message: format!("cannot read scenario file: {e}"),
             path: origin.clone(),
         })?;
+        let source = text_of(bytes, &origin)?;
         Self::from_str(&source, &origin)
     }
 

@@ -167,10 +167,11 @@ fn bad_folder_name(s: &str) -> Option<String> {
 /// Read and expand a sweep file (the base path is relative to its folder).
 pub fn load(path: &Path) -> Result<Sweep, GrainsError> {
     let origin = path.display().to_string();
-    let src = std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
+    let bytes = std::fs::read(path).map_err(|e| GrainsError::Io {
         message: format!("cannot read sweep file: {e}"),
         path: origin.clone(),
     })?;
+    let src = crate::scenario::text_of(bytes, &origin)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let stem = path
         .file_stem()
