@@ -53,27 +53,36 @@ fn drift_free(
     dt: f64,
 ) -> f64 {
     let h = 0.5 * dt;
+    let n = pos.len();
+    let r = k0..k0 + n;
+    let (force, torque, inv_mass, inv_inertia, body) = (
+        &force[r.clone()],
+        &torque[r.clone()],
+        &inv_mass[r.clone()],
+        &inv_inertia[r.clone()],
+        &body[r.clone()],
+    );
+    let x_ref = if x_ref.is_empty() { x_ref } else { &x_ref[r] };
     let track = !x_ref.is_empty();
     let mut m2 = 0.0f64;
-    for r in 0..pos.len() {
-        let k = k0 + r;
-        if body[k] == FREE {
-            let a = force[k] * inv_mass[k];
-            let v = vel[r] + a * h;
-            let mut p = pos[r] + v * dt;
+    for q in 0..n {
+        if body[q] == FREE {
+            let a = force[q] * inv_mass[q];
+            let v = vel[q] + a * h;
+            let mut p = pos[q] + v * dt;
             if p.x < 0.0 || p.x >= w {
                 p.x = p.x.rem_euclid(w);
             }
-            pos[r] = p;
+            pos[q] = p;
             if track {
-                m2 = m2.max(disp2(p, x_ref[k], w));
+                m2 = m2.max(disp2(p, x_ref[q], w));
             }
-            vel[r] = v;
-            vel_pred[r] = v + a * h;
-            let al = torque[k] * inv_inertia[k];
-            let om = omega[r] + al * h;
-            omega[r] = om;
-            omega_pred[r] = om + al * h;
+            vel[q] = v;
+            vel_pred[q] = v + a * h;
+            let al = torque[q] * inv_inertia[q];
+            let om = omega[q] + al * h;
+            omega[q] = om;
+            omega_pred[q] = om + al * h;
         }
     }
     m2
@@ -191,11 +200,16 @@ pub fn kick(st: &mut GrainStore, dt: f64) {
         ..
     } = st;
     let run = |k0: usize, vel: &mut [DVec2], omega: &mut [f64]| {
-        for r in 0..vel.len() {
-            let k = k0 + r;
-            if body[k] == FREE {
-                vel[r] += force[k] * inv_mass[k] * h;
-                omega[r] += torque[k] * inv_inertia[k] * h;
+        let r = k0..k0 + vel.len();
+        let grains = force[r.clone()]
+            .iter()
+            .zip(&torque[r.clone()])
+            .zip(inv_mass[r.clone()].iter().zip(&inv_inertia[r.clone()]))
+            .zip(&body[r]);
+        for ((v, o), (((f, t), (im, ii)), b)) in vel.iter_mut().zip(omega.iter_mut()).zip(grains) {
+            if *b == FREE {
+                *v += *f * *im * h;
+                *o += *t * *ii * h;
             }
         }
     };

@@ -127,18 +127,86 @@ impl LeImage {
     }
 }
 
-/// One pair of row `i` (centre `pi`, radius `ri`). Writes the pair's force,
+/// Pairs per block of the pair loop: the first pass finds a block's
+/// touching pairs, the second computes their forces; the scratch of a block
+/// lives on the stack (blocks do not change any sum's order).
+const BLOCK: usize = 128;
+
+/// A candidate pair found touching by the first pass of the pair loop:
+/// its index in the block, the separation `d = x_j − x_i` (the chosen
+/// image) and `|d|²`, so the second pass neither reloads the positions nor
+/// repeats the image selection.
+#[derive(Debug, Clone, Copy, Default)]
+struct Touch {
+    /// Separation from the first grain to the (image of the) second.
+    d: DVec2,
+    /// `|d|²`.
+    r2: f64,
+    /// The Lees–Edwards image's extra x velocity of the second grain
+    /// (`LE` kernel only).
+    dv_le: f64,
+    /// Pair index relative to the block's first pair.
+    k: u32,
+}
+
+/// First pass over a block of pairs (`pairs`, their states `s`): the
+/// separation of every candidate and whether it touches. Each candidate's
+/// `Touch` is written at the next free slot of `touch` and the slot kept
+/// only when the pair touches, and likewise its index in `opened` when it
+/// was a contact and no longer touches: no branch on either outcome (the
+/// first is close to a coin toss). Returns the numbers of touching and of
+/// opened pairs, each in pair order at the front of its array.
+#[inline(always)]
+fn touching_pairs<const LE: bool>(
+    pairs: &[Pair],
+    s: &[u8],
+    touch: &mut [Touch; BLOCK],
+    opened: &mut [u32; BLOCK],
+    st: &View,
+) -> (usize, usize) {
+    let (mut m, mut q) = (0, 0);
+    for (k, (p, &sk)) in pairs.iter().zip(s).enumerate().take(BLOCK) {
+        let (i, j) = (p.i as usize, p.j as usize);
+        let mut d = st.pos[j] - st.pos[i];
+        let mut dv_le = 0.0;
+        if LE {
+            (d, dv_le) = st.le.nearest(d, st.width);
+        } else {
+            // minimum image along x: the same image as `d.x - w round(d.x / w)`
+            // for any pair closer than half the period (all candidate pairs)
+            if d.x > st.half_width {
+                d.x -= st.width;
+            } else if d.x < -st.half_width {
+                d.x += st.width;
+            }
+        }
+        let rs = st.radius[i] + st.radius[j];
+        let r2 = d.length_squared();
+        let hit = r2 < rs * rs;
+        // m, q ≤ k < BLOCK: the writes are in bounds
+        touch[m] = Touch {
+            d,
+            r2,
+            dv_le,
+            k: k as u32,
+        };
+        opened[q] = k as u32;
+        m += hit as usize;
+        q += (!hit & (sk != OPEN)) as usize;
+    }
+    (m, q)
+}
+
+/// One touching pair `p` (its `Touch` is `t`). Writes the pair's force,
 /// state and spring, and returns its force on `i` and its torque
-/// coefficient `c` (torque `r c` on either grain); an open pair returns
-/// zeros. With `ENERGY`, adds the contact's δ², |s|² and slip losses to
-/// `en` (no branch beyond the plain kernel's).
+/// coefficient `c` (torque `r c` on either grain). With `ENERGY`, adds the
+/// contact's δ², |s|² and slip losses to `en` (no branch beyond the plain
+/// kernel's).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
-    i: usize,
-    pi: DVec2,
-    ri: f64,
+fn contact_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     p: &Pair,
+    t: &Touch,
     out: &mut PairForce,
     state: &mut u8,
     hist: &mut DVec2,
@@ -147,45 +215,16 @@ fn pair_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     dt: f64,
     en: &mut ChunkEnergy,
 ) -> (DVec2, f64) {
-    let j = p.j as usize;
-    let mut d = st.pos[j] - pi;
-    // the Lees–Edwards image's extra x velocity of `j` (LE kernel only)
-    let mut dv_le = 0.0;
-    if LE {
-        (d, dv_le) = st.le.nearest(d, st.width);
-    } else {
-        // minimum image along x: the same image as `d.x - w round(d.x / w)`
-        // for any pair closer than half the period (all candidate pairs)
-        if d.x > st.half_width {
-            d.x -= st.width;
-        } else if d.x < -st.half_width {
-            d.x += st.width;
-        }
-    }
-    let rj = st.radius[j];
+    let (i, j) = (p.i as usize, p.j as usize);
+    let (ri, rj) = (st.radius[i], st.radius[j]);
     let rs = ri + rj;
-    let r2 = d.length_squared();
-    if r2 >= rs * rs {
-        if *state != OPEN {
-            // opened this step (an open pair's force and spring are zero
-            // already, so the common case writes nothing); its stored energy
-            // leaves the elastic total and its last force's share of the
-            // trapezoidal work is in the grains' old contact forces
-            *out = PairForce::default();
-            *state = OPEN;
-            if FRICTION {
-                *hist = DVec2::ZERO;
-            }
-        }
-        return (DVec2::ZERO, 0.0);
-    }
-    let dist = r2.sqrt();
-    let n = d / dist;
+    let dist = t.r2.sqrt();
+    let n = t.d / dist;
     let delta = rs - dist;
     let mut vrel =
         st.vel_pred[i] - st.vel_pred[j] + (st.omega_pred[i] * ri + st.omega_pred[j] * rj) * perp(n);
     if LE {
-        vrel.x -= dv_le;
+        vrel.x -= t.dv_le;
     }
     let vn = vrel.dot(n);
     let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
@@ -364,34 +403,40 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
         } else {
             &mut []
         };
+        let pr = &pairs[k0..k1];
+        // each row's sum in pair order, over the touching pairs only (an
+        // open pair's force and torque are zero)
+        fc.fill(DVec2::ZERO);
+        tc.fill(0.0);
         let mut acc = ChunkEnergy::default();
-        for (r, (f_out, t_out)) in fc.iter_mut().zip(tc.iter_mut()).enumerate() {
-            let i = g0 + r;
-            let (a, b) = (row_start[i] as usize - k0, row_start[i + 1] as usize - k0);
-            let pi = view.pos[i];
-            let ri = view.radius[i];
-            let mut fi = DVec2::ZERO;
-            let mut ti = 0.0;
-            for k in a..b {
-                let hk = if FRICTION { &mut h[k] } else { &mut dummy };
-                let (f, cc) = pair_kernel::<FRICTION, ENERGY, LE>(
-                    i,
-                    pi,
-                    ri,
-                    &pairs[k0 + k],
-                    &mut o[k],
-                    &mut s[k],
-                    hk,
-                    &view,
-                    prm,
-                    dt,
-                    &mut acc,
-                );
-                fi += f;
-                ti += ri * cc;
+        let mut touch = [Touch::default(); BLOCK];
+        let mut opened = [0u32; BLOCK];
+        for b0 in (0..pr.len()).step_by(BLOCK) {
+            let b1 = (b0 + BLOCK).min(pr.len());
+            let (m, q) =
+                touching_pairs::<LE>(&pr[b0..b1], &s[b0..b1], &mut touch, &mut opened, &view);
+            for &k in &opened[..q] {
+                // opened this step: its stored energy leaves the elastic
+                // total and its last force's share of the trapezoidal work
+                // is in the grains' old contact forces
+                let k = b0 + k as usize;
+                o[k] = PairForce::default();
+                s[k] = OPEN;
+                if FRICTION {
+                    h[k] = DVec2::ZERO;
+                }
             }
-            *f_out = fi;
-            *t_out = ti;
+            for t in &touch[..m] {
+                let k = b0 + t.k as usize;
+                let p = &pr[k];
+                let hk = if FRICTION { &mut h[k] } else { &mut dummy };
+                let (f, cc) = contact_kernel::<FRICTION, ENERGY, LE>(
+                    p, t, &mut o[k], &mut s[k], hk, &view, prm, dt, &mut acc,
+                );
+                let r = p.i as usize - g0;
+                fc[r] += f;
+                tc[r] += view.radius[p.i as usize] * cc;
+            }
         }
         if ENERGY {
             // SAFETY: one chunk, one slot
@@ -416,6 +461,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
             force,
             torque,
             radius,
+            pairs,
             out,
             rev_start,
             rev_pair,
@@ -440,6 +486,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
             force,
             torque,
             radius,
+            pairs,
             out,
             rev_start,
             rev_pair,
@@ -475,35 +522,52 @@ type WorkChunk<'a> = (
     ),
 );
 
+/// The second gather pass over grains `g0..g0 + f.len()` (their forces
+/// `f` and torques `t`): add the pairs where a grain is second, in
+/// increasing pair order. One flat loop over the grains' entries of the
+/// transposed index (grouped by grain, so each grain's sum is formed in the
+/// same order as a loop per grain would, without a loop exit per grain).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gather_range(
+    g0: usize,
+    f: &mut [DVec2],
+    t: &mut [f64],
+    radius: &[f64],
+    pairs: &[Pair],
+    out: &[PairForce],
+    rev_start: &[u32],
+    rev_pair: &[u32],
+) {
+    let (a, b) = (rev_start[g0] as usize, rev_start[g0 + f.len()] as usize);
+    for &k in &rev_pair[a..b] {
+        let k = k as usize;
+        let j = pairs[k].j as usize;
+        let o = &out[k];
+        let r = j - g0;
+        f[r] -= o.f;
+        t[r] += radius[j] * o.t;
+    }
+}
+
 /// Second gather pass: add to each grain the pairs where it is second, in
 /// increasing pair order, onto the row sums already in `force`/`torque`.
 /// With `ENERGY`, also add `(F_old + F)·v + (T_old + T) ω` of each grain to
 /// its chunk's `work2` (chunks of `ROW_CHUNK` grains, summed in grain order)
 /// and keep `F`, `T` as the next step's old ones.
+#[allow(clippy::too_many_arguments)]
 fn gather_second<const ENERGY: bool>(
     force: &mut [DVec2],
     torque: &mut [f64],
     radius: &[f64],
+    pairs: &[Pair],
     out: &[PairForce],
     rev_start: &[u32],
     rev_pair: &[u32],
     work: Work,
 ) {
-    let one = |i: usize, f: &mut DVec2, t: &mut f64| {
-        let (a, b) = (rev_start[i] as usize, rev_start[i + 1] as usize);
-        if a == b {
-            return;
-        }
-        let r = radius[i];
-        let mut fi = *f;
-        let mut ti = *t;
-        for &k in &rev_pair[a..b] {
-            let o = &out[k as usize];
-            fi -= o.f;
-            ti += r * o.t;
-        }
-        *f = fi;
-        *t = ti;
+    let one = |g0: usize, f: &mut [DVec2], t: &mut [f64]| {
+        gather_range(g0, f, t, radius, pairs, out, rev_start, rev_pair)
     };
     if ENERGY {
         let Work {
@@ -515,17 +579,16 @@ fn gather_second<const ENERGY: bool>(
         // chunks of ROW_CHUNK grains, whatever the thread count
         let run = |(c, (((f, t), o), e)): WorkChunk| {
             let g0 = c * ROW_CHUNK;
+            one(g0, f, t);
             let v = &vel[g0..g0 + f.len()];
             let om = &omega[g0..g0 + f.len()];
             let mut w2 = 0.0;
-            for (k, (((fk, tk), ok), (vk, wk))) in f
-                .iter_mut()
-                .zip(t.iter_mut())
+            for (((fk, tk), ok), (vk, wk)) in f
+                .iter()
+                .zip(t.iter())
                 .zip(o.iter_mut())
                 .zip(v.iter().zip(om))
-                .enumerate()
             {
-                one(g0 + k, fk, tk);
                 w2 += (ok.f + *fk).dot(*vk) + (ok.t + *tk) * wk;
                 *ok = PairForce { f: *fk, t: *tk };
             }
@@ -553,15 +616,9 @@ fn gather_second<const ENERGY: bool>(
             .par_chunks_mut(GRAIN_CHUNK)
             .zip(torque.par_chunks_mut(GRAIN_CHUNK))
             .enumerate()
-            .for_each(|(c, (f, t))| {
-                for k in 0..f.len() {
-                    one(c * GRAIN_CHUNK + k, &mut f[k], &mut t[k]);
-                }
-            });
+            .for_each(|(c, (f, t))| one(c * GRAIN_CHUNK, f, t));
     } else {
-        for (i, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-            one(i, f, t);
-        }
+        one(0, force, torque);
     }
 }
 
@@ -570,6 +627,7 @@ fn gather_second<const ENERGY: bool>(
 /// contact kernel sums them in).
 pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
     let NeighborList {
+        pairs,
         out,
         row_start,
         rev_start,
@@ -597,6 +655,7 @@ pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
         force,
         torque,
         radius,
+        pairs,
         out,
         rev_start,
         rev_pair,
