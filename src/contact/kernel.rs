@@ -184,12 +184,13 @@ fn touching_pairs<const LE: bool>(
         let r2 = d.length_squared();
         let hit = r2 < rs * rs;
         // m, q ≤ k < BLOCK: the writes are in bounds
-        touch[m] = Touch {
-            d,
-            r2,
-            dv_le,
-            k: k as u32,
-        };
+        let t = &mut touch[m];
+        t.d = d;
+        t.r2 = r2;
+        t.k = k as u32;
+        if LE {
+            t.dv_le = dv_le;
+        }
         opened[q] = k as u32;
         m += hit as usize;
         q += (!hit & (sk != OPEN)) as usize;
