@@ -1,11 +1,13 @@
 //! The pair loop over the neighbour list and the fixed-order gather of
-//! per-pair forces onto grains. The pairs are processed row by row (a row is
-//! the pairs whose first slot is one grain), in chunks of whole rows spread
-//! over rayon's pool; each pair writes only its own output slot, the row's
-//! sum is written to the row's grain as the row ends, and a second pass adds
-//! the pairs where a grain is second, in increasing pair order. The sums are
-//! therefore formed in the same fixed order for any thread count, and the
-//! result is bit-identical.
+//! per-pair forces onto grains. The pairs are processed in pair order (sorted
+//! by row: a row is the pairs whose first slot is one grain), in chunks of
+//! whole rows spread over rayon's pool, each chunk in blocks of pairs: a
+//! first pass finds a block's touching pairs without branching on the
+//! outcome, a second computes their forces. Each pair writes only its own
+//! output slot and adds its force to its row's sum, in pair order; a second
+//! gather pass adds the pairs where a grain is second, in increasing pair
+//! order. The sums are therefore formed in the same fixed order for any
+//! thread count, and the result is bit-identical.
 
 use super::normal::normal_force;
 use super::params::ContactParams;
