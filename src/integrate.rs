@@ -54,6 +54,13 @@ fn drift_free(
 ) -> f64 {
     let h = 0.5 * dt;
     let n = pos.len();
+    // every slice cut to n: the loop's indices need no bounds checks
+    let (vel, vel_pred, omega, omega_pred) = (
+        &mut vel[..n],
+        &mut vel_pred[..n],
+        &mut omega[..n],
+        &mut omega_pred[..n],
+    );
     let r = k0..k0 + n;
     let (force, torque, inv_mass, inv_inertia, body) = (
         &force[r.clone()],
