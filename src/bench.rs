@@ -172,6 +172,10 @@ pub struct BenchOptions {
     pub profile: bool,
     /// Plugins the scenario may name.
     pub registry: PluginRegistry,
+    /// The packing cache's folder (`None`: compress, store nothing): the
+    /// base cell's compressed state is taken from it or stored in it (see
+    /// [`crate::cache`]).
+    pub packing_cache: Option<std::path::PathBuf>,
 }
 
 impl Default for BenchOptions {
@@ -184,6 +188,7 @@ impl Default for BenchOptions {
             tiled_warmup: 300,
             profile: true,
             registry: PluginRegistry::default(),
+            packing_cache: None,
         }
     }
 }
@@ -266,8 +271,10 @@ pub struct BenchReport {
     pub load_average: f64,
     /// Compression steps of the (base) cell.
     pub prepare_steps: u64,
-    /// Wall seconds of the compression.
+    /// Wall seconds of the compression (of reading it, from the cache).
     pub prepare_seconds: f64,
+    /// Where the base cell's packing came from.
+    pub packing: Option<crate::cache::PackingInfo>,
 }
 
 impl BenchReport {
@@ -278,6 +285,9 @@ impl BenchReport {
             self.scenario, self.n_grains, self.n_wall_grains, self.threads, self.dt, self.tc
         );
         println!("  timed: {}", self.mode);
+        if let Some(p) = &self.packing {
+            println!("  {}", p.describe());
+        }
         println!(
             "  {} steps in {:.3} s: {:.4e} particle-steps/s, {:.2} ns per particle-step, {:.4} time units per wall second",
             self.steps,
@@ -414,8 +424,10 @@ pub struct PreparedCell {
     pub sim: Simulation,
     /// Compression steps.
     pub prepare_steps: u64,
-    /// Wall seconds of the compression.
+    /// Wall seconds of the compression (of reading it, from the cache).
     pub prepare_seconds: f64,
+    /// Where the packing came from.
+    pub packing: Option<crate::cache::PackingInfo>,
 }
 
 /// Build the scenario's cell, compress it until steady, start shearing and
@@ -426,6 +438,18 @@ pub fn prepare_cell(
     warmup: u64,
     registry: &PluginRegistry,
 ) -> Result<PreparedCell, GrainsError> {
+    prepare_cell_cached(loaded, threads, warmup, registry, None)
+}
+
+/// As [`prepare_cell`], the compressed state taken from (or stored in) the
+/// packing cache in `cache` (see [`crate::cache`]).
+pub fn prepare_cell_cached(
+    loaded: &LoadedScenario,
+    threads: usize,
+    warmup: u64,
+    registry: &PluginRegistry,
+    cache: Option<std::path::PathBuf>,
+) -> Result<PreparedCell, GrainsError> {
     let mut sim = Simulation::new(
         loaded,
         &SimOptions {
@@ -434,9 +458,10 @@ pub fn prepare_cell(
             registry: registry.clone(),
         },
     )?;
+    sim.use_packing_cache(cache);
     let stop = AtomicBool::new(false);
     let t0 = Instant::now();
-    let prep = sim.prepare(&stop, &mut |_| {});
+    let (prep, packing) = sim.prepare_cached(&stop, &mut |_| {})?;
     let prepare_seconds = t0.elapsed().as_secs_f64();
     sim.start_shear();
     sim.steps(warmup);
@@ -444,6 +469,7 @@ pub fn prepare_cell(
         sim,
         prepare_steps: prep.steps,
         prepare_seconds,
+        packing,
     })
 }
 
@@ -453,7 +479,13 @@ pub fn prepare_cell(
 /// `warmup` steps and timed. Otherwise the base cell is prepared that way and
 /// tiled (see the module documentation) before timing.
 pub fn run_bench(loaded: &LoadedScenario, opts: &BenchOptions) -> Result<BenchReport, GrainsError> {
-    let base = prepare_cell(loaded, opts.threads, opts.warmup, &opts.registry)?;
+    let base = prepare_cell_cached(
+        loaded,
+        opts.threads,
+        opts.warmup,
+        &opts.registry,
+        opts.packing_cache.clone(),
+    )?;
     bench_prepared(loaded, base, opts.width_factor, opts)
 }
 
@@ -466,6 +498,7 @@ fn bench_prepared(
     opts: &BenchOptions,
 ) -> Result<BenchReport, GrainsError> {
     let (prepare_steps, prepare_seconds) = (base.prepare_steps, base.prepare_seconds);
+    let packing = base.packing.clone();
     let (mut sim, mode, baseline, reset) = if k <= 1 {
         let baseline = current_memory_bytes().unwrap_or(0);
         (
@@ -571,6 +604,7 @@ fn bench_prepared(
         load_average: load,
         prepare_steps,
         prepare_seconds,
+        packing,
     })
 }
 
@@ -640,8 +674,15 @@ pub fn run_scale(
     opts: &BenchOptions,
     min_steps: u64,
 ) -> Result<Vec<ScalePoint>, GrainsError> {
-    let base = prepare_cell(loaded, 1, opts.warmup, &opts.registry)?;
+    let base = prepare_cell_cached(
+        loaded,
+        1,
+        opts.warmup,
+        &opts.registry,
+        opts.packing_cache.clone(),
+    )?;
     let (prepare_steps, prepare_seconds) = (base.prepare_steps, base.prepare_seconds);
+    let packing = base.packing.clone();
     let mut base_sim = base.sim;
     let mut factors = factors.to_vec();
     factors.sort_unstable();
@@ -664,6 +705,7 @@ pub fn run_scale(
                 sim,
                 prepare_steps,
                 prepare_seconds,
+                packing: packing.clone(),
             };
             // time the tiled cell as it is (k = 1 path: no further tiling)
             let mut r = bench_prepared(&wide, cell, 1, &o)?;

@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod broad_phase;
+pub mod cache;
 pub mod checkpoint;
 pub mod cli;
 pub mod clock;

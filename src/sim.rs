@@ -54,6 +54,11 @@ pub struct Simulation {
     has_walls: bool,
     persisted: Vec<Persisted>,
     last_checkpoint: Option<CheckpointInfo>,
+    /// The packing cache's folder (`None`: no cache), see [`crate::cache`].
+    packing_cache: Option<PathBuf>,
+    /// When the simulation was built: the run folder's files modified since
+    /// then are the run's own (what a cached packing carries).
+    created: std::time::SystemTime,
 }
 
 /// Result of the compression phase.
@@ -124,6 +129,9 @@ pub struct Meta {
     /// Each wall's mean normal and shear stress and the fraction of steps
     /// it carried no load, in the warm-up and the measurement.
     pub walls: Option<crate::walls::WallsReport>,
+    /// Where the packing came from: the cache key, `cache` or
+    /// `compressed`, and what the cache did (a shear cell only).
+    pub packing: Option<crate::cache::PackingInfo>,
 }
 
 /// A checkpoint written by a run.
@@ -240,6 +248,9 @@ pub struct RunState {
     pub wall_seconds: f64,
     /// Sessions so far (0 before the first `run`).
     pub sessions: u64,
+    /// Where the packing came from (set when the compression ends or is
+    /// taken from the packing cache).
+    pub packing: Option<crate::cache::PackingInfo>,
 }
 
 /// Whether a checkpoint header fits this grains and scenario. Any thread
@@ -283,10 +294,46 @@ pub struct Progress {
     pub phase: Phase,
     /// Steps done in this phase.
     pub done: u64,
-    /// Steps planned in this phase (an upper bound while preparing).
+    /// Steps planned in this phase (an upper bound while preparing, and in
+    /// a warm-up that ends when the flow is steady: its cap).
     pub total: u64,
     /// Shear strain.
     pub strain: f64,
+    /// The compression's convergence test at the end of its last time
+    /// unit (compression only; `None` inside a time unit).
+    pub prepare: Option<PrepProgress>,
+    /// The stationarity test so far (a warm-up with `run.steady` only).
+    pub steady: Option<SteadyProgress>,
+}
+
+/// Where the compression's convergence test stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrepProgress {
+    /// Relative change of the gap over the last time unit (NaN after the first).
+    pub gap_change: f64,
+    /// `run.prepare_tolerance`: converged below it (with the walls loaded).
+    pub tolerance: f64,
+    /// Mean wall stress over the last time unit, over P_w (loaded within 5 %).
+    pub sigma_ratio: f64,
+    /// Whether the walls are still pistons (before the first rebound).
+    pub piston: bool,
+}
+
+/// Where the warm-up's stationarity test stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyProgress {
+    /// Decisions taken so far.
+    pub windows: usize,
+    /// Quantities found stationary at the last decision.
+    pub stationary: usize,
+    /// Quantities tested.
+    pub tested: usize,
+    /// Strain between two decisions.
+    pub window_strain: f64,
+    /// No decision before this strain (`run.warmup_strain`).
+    pub min_strain: f64,
+    /// The warm-up's strain cap (`run.steady.max_warmup_strain`).
+    pub cap_strain: f64,
 }
 
 impl Simulation {
@@ -349,6 +396,8 @@ impl Simulation {
     ) -> Result<Self, GrainsError> {
         let s = &loaded.scenario;
         let d = &loaded.derived;
+        // a second back, against the coarser clock of file times
+        let created = std::time::SystemTime::now() - std::time::Duration::from_secs(1);
         let mut world = World::new();
         let params = ContactParams::new(
             s.contact.stiffness * s.walls.pressure,
@@ -484,6 +533,8 @@ impl Simulation {
             has_walls: wall_z.is_some(),
             persisted,
             last_checkpoint: None,
+            packing_cache: None,
+            created,
         };
         // compute the forces of the initial state, so the first half kick is right
         sim.initial_forces();
@@ -609,6 +660,8 @@ impl Simulation {
                 done: ps.done,
                 total: max_steps,
                 strain: 0.0,
+                prepare: None,
+                steady: None,
             });
             return;
         }
@@ -617,14 +670,21 @@ impl Simulation {
         ps.sigma_mean = t.sigma_sum / t.sigma_samples.max(1) as f64;
         let (b, top) = self.walls().expect("walls");
         ps.gap = top.z - b.z;
+        let s = &self.loaded.scenario;
+        let change = (ps.gap - ps.last_gap).abs() / ps.gap;
         progress(Progress {
             phase: Phase::Prepare,
             done: ps.done,
             total: max_steps,
             strain: 0.0,
+            prepare: Some(PrepProgress {
+                gap_change: change,
+                tolerance: s.run.prepare_tolerance,
+                sigma_ratio: ps.sigma_mean / s.walls.pressure,
+                piston: ps.piston,
+            }),
+            steady: None,
         });
-        let s = &self.loaded.scenario;
-        let change = (ps.gap - ps.last_gap).abs() / ps.gap;
         let steady = change < s.run.prepare_tolerance;
         let loaded = (ps.sigma_mean - s.walls.pressure).abs() < 0.05 * s.walls.pressure;
         // the pistons bring the walls in fast; when the gap stops closing
@@ -715,7 +775,8 @@ impl Simulation {
             threads: self.threads,
             wall_seconds: wall,
             particle_steps_per_second: if wall > 0.0 {
-                st.n_free as f64 * clock.step as f64 / wall
+                // the steps this run took: not those of a cached packing
+                st.n_free as f64 * (clock.step - self.cached_prepare_steps()) as f64 / wall
             } else {
                 0.0
             },
@@ -742,6 +803,10 @@ impl Simulation {
                 .world
                 .get_resource::<crate::walls::WallStats>()
                 .map(|w| w.report()),
+            packing: self
+                .world
+                .get_resource::<RunState>()
+                .and_then(|r| r.packing.clone()),
         }
     }
 
@@ -802,6 +867,13 @@ impl Simulation {
         assert!(self.has_walls, "run() needs a shear cell");
         let t0 = Instant::now();
         let mut rs = self.world.resource::<RunState>().clone();
+        if rs.sessions == 0 && rs.stage == Stage::Prepare && rs.prep.done == 0 {
+            // a fresh run: its packing may be in the cache
+            if let Some((prep, info)) = self.take_cached_packing(out_dir)? {
+                rs.prep = prep;
+                rs.packing = Some(info);
+            }
+        }
         if rs.sessions == 0 {
             rs.overrides = ov;
         }
@@ -854,8 +926,14 @@ impl Simulation {
             }
             match rs.stage {
                 Stage::Prepare => {
-                    self.prepare_advance(&mut rs.prep, budget, progress);
+                    if !rs.prep.finished {
+                        self.prepare_advance(&mut rs.prep, budget, progress);
+                    }
                     if rs.prep.finished && self.halted().is_none() {
+                        if rs.packing.is_none() {
+                            // the end of the compression, before the walls move
+                            rs.packing = self.store_packing(out_dir, &rs.prep, rs.sessions == 1);
+                        }
                         rs.prepare = Some(rs.prep.report());
                         self.world.insert_resource(rs.clone());
                         write_meta(&self.meta("running", rs.prepare.clone(), 0, wall()))?;
@@ -925,11 +1003,16 @@ impl Simulation {
                     self.steps(n);
                     rs.stage_done += n;
                     rs.shear_steps += n;
+                    let steady = (rs.stage == Stage::Warmup)
+                        .then(|| self.steady_progress())
+                        .flatten();
                     progress(Progress {
                         phase,
                         done: rs.stage_done,
                         total,
                         strain: self.clock().strain,
+                        prepare: None,
+                        steady,
                     });
                 }
                 Stage::Done => unreachable!("left the loop above"),
@@ -1130,6 +1213,232 @@ impl Simulation {
     /// The profiles, if the scenario asked for them.
     pub fn profiles(&self) -> Option<&Profiles> {
         self.world.get_resource::<Profiles>()
+    }
+}
+
+/// The packing cache (see [`crate::cache`]): taking a compressed state
+/// from it and storing one.
+impl Simulation {
+    /// Use the packing cache in `dir`, or none (`None`, the default of a
+    /// new simulation): a fresh [`Self::run`] then takes its compressed
+    /// state from the cache when it is there and stores it when it
+    /// compressed it; [`Self::prepare_cached`] does the same without a run
+    /// folder.
+    pub fn use_packing_cache(&mut self, dir: Option<PathBuf>) {
+        self.packing_cache = dir;
+    }
+
+    /// The packing cache's folder in use.
+    pub fn packing_cache(&self) -> Option<&Path> {
+        self.packing_cache.as_deref()
+    }
+
+    /// Compression steps of a packing taken from the cache (0 otherwise).
+    fn cached_prepare_steps(&self) -> u64 {
+        self.world
+            .get_resource::<RunState>()
+            .and_then(|r| r.packing.as_ref())
+            .filter(|p| p.source == "cache")
+            .map_or(0, |p| p.prepare_steps)
+            .min(self.clock().step)
+    }
+
+    /// Where the stationarity test stands (a warm-up with `run.steady`).
+    fn steady_progress(&self) -> Option<SteadyProgress> {
+        let st = self.world.get_resource::<crate::steady::SteadyState>()?;
+        let spec = self.loaded.scenario.run.steady.as_ref()?;
+        Some(SteadyProgress {
+            windows: st.windows_done,
+            stationary: st.last.iter().filter(|t| t.stationary).count(),
+            tested: crate::steady::QUANTITIES.len(),
+            window_strain: spec.window_strain,
+            min_strain: st.min_strain,
+            cap_strain: spec.max_warmup_strain,
+        })
+    }
+
+    /// Restore the compressed state of the cache entry of this scenario,
+    /// with the files its run folder held then written into `out_dir`:
+    /// `Some` (the compression's progress and the report) on a hit, `None`
+    /// on a miss (a missing entry; a damaged one, with a warning). An
+    /// entry stored without a run folder (`grains bench`) does not serve a
+    /// run with one. Errors only when writing the run folder fails.
+    fn take_cached_packing(
+        &mut self,
+        out_dir: Option<&Path>,
+    ) -> Result<Option<(PrepState, crate::cache::PackingInfo)>, GrainsError> {
+        use crate::cache::{FILES_KEY, PREP_KEY, SHEAR_ONLY_KEYS, decode};
+        if !self.has_walls {
+            return Ok(None);
+        }
+        let (Some(dir), Some(key)) = (self.packing_cache.clone(), crate::cache::key(&self.loaded))
+        else {
+            return Ok(None);
+        };
+        let path = crate::cache::entry_path(&dir, &key);
+        let Some(ck) = crate::cache::read_entry(&path, &key) else {
+            return Ok(None);
+        };
+        let miss = |m: &str| {
+            crate::cache::warn(&path, m);
+            Ok(None)
+        };
+        let prep: PrepState = match ck.entries.get(PREP_KEY).map(|b| decode(b)) {
+            Some(Ok(p)) => p,
+            _ => return miss("no readable compression state"),
+        };
+        type Files = Option<std::collections::BTreeMap<String, Vec<u8>>>;
+        let files: Files = match ck.entries.get(FILES_KEY).map(|b| decode(b)) {
+            Some(Ok(f)) => f,
+            _ => return miss("no readable run files"),
+        };
+        if !prep.finished {
+            return miss("its compression is not finished");
+        }
+        if out_dir.is_some() && files.is_none() {
+            // stored by `grains bench`: it has no compression rows to write
+            return Ok(None);
+        }
+        let taken = |k: &str| !SHEAR_ONLY_KEYS.contains(&k);
+        for p in self.persisted.iter().filter(|p| taken(&p.key)) {
+            match ck.entries.get(&p.key) {
+                None => return miss(&format!("it lacks `{}`", p.key)),
+                Some(b) => {
+                    if let Err(m) = (p.check)(b) {
+                        return miss(&format!("`{}` does not decode: {m}", p.key));
+                    }
+                }
+            }
+        }
+        for k in ck.entries.keys() {
+            if k != PREP_KEY
+                && k != FILES_KEY
+                && !self.persisted.iter().any(|p| &p.key == k && taken(k))
+            {
+                return miss(&format!(
+                    "it holds `{k}`, which this simulation does not take"
+                ));
+            }
+        }
+        if let (Some(d), Some(f)) = (out_dir, &files) {
+            crate::cache::put_files(d, f).map_err(|e| GrainsError::Io {
+                message: format!("cannot write the cached packing's files: {e}"),
+                path: d.display().to_string(),
+            })?;
+        }
+        for p in self.persisted.iter().filter(|p| taken(&p.key)) {
+            (p.load)(&mut self.world, &ck.entries[&p.key]).map_err(|m| {
+                GrainsError::Checkpoint {
+                    path: path.display().to_string(),
+                    message: format!("cannot restore `{}` from the packing cache: {m}", p.key),
+                }
+            })?;
+        }
+        let info = crate::cache::PackingInfo {
+            key: key.hex,
+            source: "cache".into(),
+            cache: "hit".into(),
+            entry: Some(path.display().to_string()),
+            prepare_steps: prep.done,
+        };
+        Ok(Some((prep, info)))
+    }
+
+    /// At the end of the compression: store the state in the cache (when
+    /// one is in use and the compression ran in this session) and say
+    /// where the packing came from. A failure to store is a warning.
+    fn store_packing(
+        &mut self,
+        out_dir: Option<&Path>,
+        prep: &PrepState,
+        whole_session: bool,
+    ) -> Option<crate::cache::PackingInfo> {
+        use crate::cache::{FILES_KEY, PREP_KEY, SHEAR_ONLY_KEYS, encode};
+        if !self.has_walls {
+            return None;
+        }
+        let key = crate::cache::key(&self.loaded)?;
+        let mut info = crate::cache::PackingInfo {
+            key: key.hex.clone(),
+            source: "compressed".into(),
+            cache: "off".into(),
+            entry: None,
+            prepare_steps: prep.done,
+        };
+        let Some(dir) = self.packing_cache.clone() else {
+            return Some(info);
+        };
+        if !whole_session {
+            info.cache = "not stored: the compression was resumed from a checkpoint".into();
+            return Some(info);
+        }
+        let path = crate::cache::entry_path(&dir, &key);
+        let mut entries = std::collections::BTreeMap::new();
+        let mut fail = None;
+        for p in &self.persisted {
+            if SHEAR_ONLY_KEYS.contains(&p.key.as_str()) {
+                continue;
+            }
+            match (p.save)(&mut self.world) {
+                Ok(b) => {
+                    entries.insert(p.key.clone(), b);
+                }
+                Err(m) => {
+                    fail = Some(format!("cannot save `{}`: {m}", p.key));
+                    break;
+                }
+            }
+        }
+        let files = match out_dir.map(|d| crate::cache::run_files(d, self.created)) {
+            Some(Ok(f)) => Some(f),
+            Some(Err(e)) => {
+                fail.get_or_insert(format!("cannot read the run folder: {e}"));
+                None
+            }
+            None => None,
+        };
+        let r = fail.map_or(Ok(()), Err).and_then(|()| {
+            entries.insert(PREP_KEY.into(), encode(prep)?);
+            entries.insert(FILES_KEY.into(), encode(&files)?);
+            let header = crate::cache::header(&key, &self.loaded, self.threads, self.clock().step);
+            crate::cache::write_entry(&path, &Checkpoint { header, entries })
+        });
+        match r {
+            Ok(_) => {
+                info.cache = "stored".into();
+                info.entry = Some(path.display().to_string());
+            }
+            Err(m) => {
+                eprintln!("grains: warning: packing cache: {m}");
+                info.cache = format!("not stored: {m}");
+            }
+        }
+        Some(info)
+    }
+
+    /// [`Self::prepare`] through the packing cache: the compressed state is
+    /// taken from it when there, else compressed and stored (without run
+    /// files: such an entry serves `grains bench`, not a run with a run
+    /// folder). Returns the compression's report and where the packing
+    /// came from (`None` without walls).
+    pub fn prepare_cached(
+        &mut self,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(PrepareReport, Option<crate::cache::PackingInfo>), GrainsError> {
+        if let Some((prep, info)) = self.take_cached_packing(None)? {
+            return Ok((prep.report(), Some(info)));
+        }
+        let mut ps = PrepState::default();
+        while !ps.finished && !stop.load(Ordering::Relaxed) && self.halted().is_none() {
+            self.prepare_advance(&mut ps, u64::MAX, progress);
+        }
+        let info = if ps.finished && self.halted().is_none() {
+            self.store_packing(None, &ps, true)
+        } else {
+            None
+        };
+        Ok((ps.report(), info))
     }
 }
 

@@ -27,6 +27,7 @@
 pub mod calibration;
 pub mod data;
 pub mod draw;
+pub mod dry_run;
 pub mod ell;
 pub mod fig1;
 pub mod fig2;
@@ -73,12 +74,57 @@ impl FigureName {
     }
 }
 
+/// What `grains figure` makes: one figure, or all of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FigureChoice {
+    /// δZ(z), frictionless and frictional, two Y_b, with A cosh(z/ξ) fits.
+    Fig1,
+    /// ℓ(Y_b) with the |1 − Y_b|^(−1/2) fit: ν and the calibration of χ.
+    Ell,
+    /// The micro-rheometer cell: Y(z), u(z), γ̇(z) with the 1D solver.
+    Fig2,
+    /// γ̇_m against Y_m: linearity in γ̇_b, collapse with γ̇_B for several H_b.
+    Fig3,
+    /// Γ̇ space-time diagrams, PDFs of ⟨Γ̇⟩ and δΓ̇, hard and soft grains.
+    Fig4,
+    /// Simple-shear calibration of μ(I), φ(I), Z(I), frictional and frictionless.
+    Calibration,
+    /// Every figure, dependencies first: calibration, ell, fig1, fig2, fig3, fig4.
+    All,
+}
+
+impl FigureChoice {
+    /// The figures, in the order they are made.
+    pub fn figures(self) -> Vec<FigureName> {
+        use FigureName::*;
+        match self {
+            FigureChoice::All => vec![Calibration, Ell, Fig1, Fig2, Fig3, Fig4],
+            FigureChoice::Fig1 => vec![Fig1],
+            FigureChoice::Ell => vec![Ell],
+            FigureChoice::Fig2 => vec![Fig2],
+            FigureChoice::Fig3 => vec![Fig3],
+            FigureChoice::Fig4 => vec![Fig4],
+            FigureChoice::Calibration => vec![Calibration],
+        }
+    }
+}
+
+/// The figures a figure needs made first (for μ_c, and ν), in order.
+pub fn dependencies(name: FigureName) -> Vec<(FigureName, &'static str)> {
+    use FigureName::*;
+    match name {
+        Fig1 | Ell => vec![(Calibration, "mu_c_frictional")],
+        Fig2 | Fig3 => vec![(Calibration, "mu_c_frictional"), (Ell, "nu_used")],
+        Fig4 | Calibration => vec![],
+    }
+}
+
 /// The command line of `grains figure`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct FigureArgs {
-    /// Which figure.
+    /// Which figure (`all`: every one, dependencies first).
     #[arg(value_enum)]
-    pub name: FigureName,
+    pub name: FigureChoice,
     /// Reduced runs (small cells, short strains): a minute or two per figure on one core.
     #[arg(long)]
     pub quick: bool,
@@ -91,12 +137,17 @@ pub struct FigureArgs {
     /// Read μ_c and ν from this output tree (its calibration/ and ell/) instead of making them.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
-    /// Folder of the point sets.
-    #[arg(long, default_value = "scenarios/figures")]
-    pub plans: PathBuf,
-    /// Print the planned runs and their cost (grains × steps) without running anything.
+    /// Folder of the point sets (default: ./scenarios/figures when it
+    /// exists, else the copies built into the binary).
+    #[arg(long)]
+    pub plans: Option<PathBuf>,
+    /// Print every run that will run (the calibration and ell runs a figure
+    /// triggers included) and the estimated CPU time, without running anything.
     #[arg(long)]
     pub dry_run: bool,
+    /// Neither read nor write the packing cache.
+    #[arg(long)]
+    pub no_cache: bool,
 }
 
 /// How to make a figure.
@@ -109,10 +160,23 @@ pub struct FigureOptions {
     pub jobs: usize,
     /// Calibration tree to read from (None: the output tree, made if missing).
     pub calibration: Option<PathBuf>,
-    /// Folder of the point sets.
+    /// Folder of the point sets (a `<built-in>/…` path names the copies
+    /// built into the binary, see [`plan::builtin_plans`]).
     pub plans: PathBuf,
     /// Progress messages.
     pub log: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
+    /// The packing cache's folder (`None`: no cache), see [`crate::cache`].
+    pub packing_cache: Option<PathBuf>,
+}
+
+/// The point sets' folder: `plans` when given, else `./scenarios/figures`
+/// when it exists, else the built-in copies.
+pub fn resolve_plans(plans: Option<&Path>) -> PathBuf {
+    match plans {
+        Some(p) => p.to_path_buf(),
+        None if Path::new("scenarios/figures").is_dir() => PathBuf::from("scenarios/figures"),
+        None => plan::builtin_plans(),
+    }
 }
 
 impl FigureOptions {
@@ -129,8 +193,9 @@ impl FigureOptions {
             quick: a.quick,
             jobs: a.jobs.max(1),
             calibration: a.calibration.clone(),
-            plans: a.plans.clone(),
+            plans: resolve_plans(a.plans.as_deref()),
             log: std::sync::Arc::new(|m| eprintln!("grains figure: {m}")),
+            packing_cache: crate::cache::dir_for(a.no_cache),
         }
     }
 }
@@ -205,6 +270,44 @@ fn numbers_path(tree: &Path, name: FigureName) -> PathBuf {
         .join(format!("{}_numbers.csv", name.name()))
 }
 
+/// The planned runs of a figure's point set (in `--quick` mode or not).
+pub fn planned_runs(
+    opts: &FigureOptions,
+    name: FigureName,
+) -> Result<Vec<plan::PlannedRun>, GrainsError> {
+    let path = opts.plans.join(format!("{}.ron", name.name()));
+    let (p, src) = Plan::load(&path)?;
+    if p.figure != name.name() {
+        return Err(GrainsError::Invalid {
+            origin: path.display().to_string(),
+            field: "figure".into(),
+            position: crate::scenario::locate_field(&src, "figure"),
+            message: format!("is `{}`, expected `{}`", p.figure, name.name()),
+        });
+    }
+    p.planned(&path, &src, opts.quick)
+}
+
+/// Whether a figure's numbers hold `key` in the tree a figure reads its
+/// calibration from: `Ok(path)` when there, `Err(path)` when not.
+pub fn dependency_numbers(
+    opts: &FigureOptions,
+    dep: FigureName,
+    key: &str,
+) -> Result<PathBuf, PathBuf> {
+    let tree = opts.calibration.clone().unwrap_or_else(|| opts.out.clone());
+    let path = numbers_path(&tree, dep);
+    match Numbers::read(&path).ok().filter(|n| n.get(key).is_some()) {
+        Some(_) => Ok(path),
+        None => Err(path),
+    }
+}
+
+/// The folder of a figure's runs in the output tree.
+pub fn runs_dir(opts: &FigureOptions, name: FigureName) -> PathBuf {
+    figure_dir(opts, name).join("runs")
+}
+
 /// Load the point set of a figure and run it (or reuse its runs).
 pub(crate) fn run_plan(
     opts: &FigureOptions,
@@ -222,7 +325,14 @@ pub(crate) fn run_plan(
     }
     let runs = p.planned(&path, &src, opts.quick)?;
     let root = figure_dir(opts, name).join("runs");
-    let out = runner::run_all(name.name(), &runs, &root, opts.jobs, opts.log.clone())?;
+    let out = runner::run_all(
+        name.name(),
+        &runs,
+        &root,
+        opts.jobs,
+        opts.log.clone(),
+        opts.packing_cache.clone(),
+    )?;
     Ok((runs, out))
 }
 
@@ -377,50 +487,28 @@ pub fn make(name: FigureName, opts: &FigureOptions) -> Result<FigureOutput, Grai
     Ok(FigureOutput { numbers, ..out })
 }
 
-/// The planned runs of a figure with their estimated particle-steps
-/// (mobile grains × (shear steps + the preparation's step limit)).
-pub fn plan_cost(
-    opts: &FigureOptions,
-    name: FigureName,
-) -> Result<Vec<(String, usize, u64, u64)>, GrainsError> {
-    let path = opts.plans.join(format!("{}.ron", name.name()));
-    let (p, src) = Plan::load(&path)?;
-    Ok(p.planned(&path, &src, opts.quick)?
-        .iter()
-        .map(|r| {
-            let d = &r.loaded.derived;
-            (
-                r.folder.clone(),
-                r.loaded.scenario.grains.count,
-                d.shear_steps_estimate,
-                d.prepare_steps_max,
-            )
-        })
-        .collect())
-}
-
 /// Run `grains figure`.
 pub fn command(a: FigureArgs) -> Result<(), GrainsError> {
     let opts = FigureOptions::from_args(&a);
-    if a.dry_run {
-        let rows = plan_cost(&opts, a.name)?;
-        let mut total = (0.0, 0.0);
-        println!("run,grains,shear_steps,prepare_steps_max,shear_particle_steps");
-        for (n, g, s, p) in &rows {
-            println!("{n},{g},{s},{p},{:.3e}", *g as f64 * *s as f64);
-            total.0 += *g as f64 * *s as f64;
-            total.1 += *g as f64 * *p as f64;
-        }
-        println!(
-            "# total: {:.3e} shear particle-steps, at most {:.3e} more preparing (its step limit)",
-            total.0, total.1
+    if opts.plans.starts_with(plan::BUILTIN_PREFIX) && !a.dry_run {
+        (opts.log)(
+            "no ./scenarios/figures here: using the point sets built into this binary (--plans DIR to use others)",
         );
+    }
+    if a.dry_run {
+        let plan = dry_run::plan(&opts, &a.name.figures())?;
+        let probe = dry_run::probe(&plan);
+        print!("{}", dry_run::render(&opts, &plan, &probe));
         return Ok(());
     }
-    let out = make(a.name, &opts)?;
-    println!("{}", out.png.display());
-    for (n, v, e, note) in &out.numbers.rows {
-        println!("{n} = {v:.6e} ± {e:.2e}  {note}");
+    for name in a.name.figures() {
+        // with `all`, a figure made earlier as a dependency is made again
+        // from its completed runs (nothing reruns), so every one is drawn
+        let out = make(name, &opts)?;
+        println!("{}", out.png.display());
+        for (n, v, e, note) in &out.numbers.rows {
+            println!("{n} = {v:.6e} ± {e:.2e}  {note}");
+        }
     }
     Ok(())
 }

@@ -143,6 +143,119 @@ pub struct PlannedRun {
     pub folder: String,
 }
 
+/// The folder name under which the point sets built into the binary are
+/// found: `<built-in>/scenarios/figures/NAME.ron`, copies of the
+/// repository's `scenarios/figures/` and of the scenarios they name, taken
+/// when the binary was built.
+pub const BUILTIN_PREFIX: &str = "<built-in>";
+
+/// The built-in point sets' folder (see [`BUILTIN_PREFIX`]).
+pub fn builtin_plans() -> PathBuf {
+    Path::new(BUILTIN_PREFIX).join("scenarios").join("figures")
+}
+
+/// The files built into the binary, by path under `scenarios/`.
+const BUILTIN: &[(&str, &str)] = &[
+    (
+        "figures/calibration.ron",
+        include_str!("../../scenarios/figures/calibration.ron"),
+    ),
+    (
+        "figures/ell.ron",
+        include_str!("../../scenarios/figures/ell.ron"),
+    ),
+    (
+        "figures/fig1.ron",
+        include_str!("../../scenarios/figures/fig1.ron"),
+    ),
+    (
+        "figures/fig2.ron",
+        include_str!("../../scenarios/figures/fig2.ron"),
+    ),
+    (
+        "figures/fig3.ron",
+        include_str!("../../scenarios/figures/fig3.ron"),
+    ),
+    (
+        "figures/fig4.ron",
+        include_str!("../../scenarios/figures/fig4.ron"),
+    ),
+    (
+        "calibration_simple_shear.ron",
+        include_str!("../../scenarios/calibration_simple_shear.ron"),
+    ),
+    (
+        "calibration_simple_shear_frictionless.ron",
+        include_str!("../../scenarios/calibration_simple_shear_frictionless.ron"),
+    ),
+    (
+        "fig1c_dz_frictionless_a.ron",
+        include_str!("../../scenarios/fig1c_dz_frictionless_a.ron"),
+    ),
+    (
+        "fig1c_dz_frictionless_b.ron",
+        include_str!("../../scenarios/fig1c_dz_frictionless_b.ron"),
+    ),
+    (
+        "fig1d_dz_frictional_a.ron",
+        include_str!("../../scenarios/fig1d_dz_frictional_a.ron"),
+    ),
+    (
+        "fig1d_dz_frictional_b.ron",
+        include_str!("../../scenarios/fig1d_dz_frictional_b.ron"),
+    ),
+    (
+        "fig2_micro_rheometer.ron",
+        include_str!("../../scenarios/fig2_micro_rheometer.ron"),
+    ),
+    (
+        "fig4a_gammadot_hard.ron",
+        include_str!("../../scenarios/fig4a_gammadot_hard.ron"),
+    ),
+    (
+        "fig4b_gammadot_soft.ron",
+        include_str!("../../scenarios/fig4b_gammadot_soft.ron"),
+    ),
+    (
+        "simple_shear.ron",
+        include_str!("../../scenarios/simple_shear.ron"),
+    ),
+];
+
+/// The text of a built-in file (`<built-in>/scenarios/...`, `..` resolved),
+/// `None` when the path is not built-in or names no such file.
+pub fn builtin_file(path: &Path) -> Option<&'static str> {
+    let mut parts: Vec<String> = Vec::new();
+    for c in path.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                parts.pop();
+            }
+            std::path::Component::CurDir => {}
+            c => parts.push(c.as_os_str().to_string_lossy().to_string()),
+        }
+    }
+    if parts.len() < 3 || parts[0] != BUILTIN_PREFIX || parts[1] != "scenarios" {
+        return None;
+    }
+    let rel = parts[2..].join("/");
+    BUILTIN.iter().find(|(p, _)| *p == rel).map(|(_, t)| *t)
+}
+
+/// Read a scenario file, or a built-in one.
+fn load_scenario(file: &Path) -> Result<LoadedScenario, GrainsError> {
+    if file.starts_with(BUILTIN_PREFIX) {
+        return match builtin_file(file) {
+            Some(t) => LoadedScenario::from_str(t, &file.display().to_string()),
+            None => Err(GrainsError::Io {
+                message: "no such built-in scenario".into(),
+                path: file.display().to_string(),
+            }),
+        };
+    }
+    LoadedScenario::from_file(file)
+}
+
 fn invalid(origin: &Path, field: String, position: Position, message: String) -> GrainsError {
     GrainsError::Invalid {
         origin: origin.display().to_string(),
@@ -155,10 +268,24 @@ fn invalid(origin: &Path, field: String, position: Position, message: String) ->
 impl Plan {
     /// Read a plan file.
     pub fn load(path: &Path) -> Result<(Plan, String), GrainsError> {
-        let src = std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
-            message: format!("cannot read the figure's point set: {e}"),
-            path: path.display().to_string(),
-        })?;
+        let src = if path.starts_with(BUILTIN_PREFIX) {
+            builtin_file(path)
+                .map(str::to_string)
+                .ok_or_else(|| GrainsError::Io {
+                    message: "no such built-in point set".into(),
+                    path: path.display().to_string(),
+                })?
+        } else {
+            std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
+                message: format!(
+                    "cannot read the figure's point set: {e} (the point sets are the grains \
+                     repository's scenarios/figures/NAME.ron: pass --plans DIR naming that \
+                     folder, or leave --plans out to use ./scenarios/figures when it exists and \
+                     otherwise the copies built into this binary)"
+                ),
+                path: path.display().to_string(),
+            })?
+        };
         let plan: Plan = ron_options()
             .from_str(&src)
             .map_err(|e| GrainsError::from_ron(e, &path.display().to_string()))?;
@@ -228,7 +355,7 @@ impl Plan {
                 ));
             }
             let file: PathBuf = base.join(&def.scenario);
-            let mut l = LoadedScenario::from_file(&file).map_err(|e| match e {
+            let mut l = load_scenario(&file).map_err(|e| match e {
                 GrainsError::Io { message, .. } => invalid(
                     path,
                     format!("{key}[{k}].scenario"),

@@ -53,12 +53,14 @@ pub fn run_all(
     root: &Path,
     jobs: usize,
     log: Arc<dyn Fn(&str) + Send + Sync>,
+    packing_cache: Option<PathBuf>,
 ) -> Result<Vec<RunOutcome>, GrainsError> {
     let sweep = sweep_of(name, runs)?;
     let l = log.clone();
     let opts = RunOptions {
         jobs: jobs.max(1),
         on_event: Some(Arc::new(move |e: &SweepEvent| l(&e.to_string()))),
+        packing_cache,
         ..Default::default()
     };
     crate::sweep::run(&sweep, root, &opts)?;

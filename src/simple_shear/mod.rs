@@ -550,6 +550,8 @@ impl Simulation {
                 done: rs.stage_done,
                 total,
                 strain: self.clock().strain,
+                prepare: None,
+                steady: None,
             });
             if let Some(d) = out_dir
                 && self.halted().is_none()

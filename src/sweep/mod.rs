@@ -657,6 +657,7 @@ pub fn command(
         registry,
         stop: Some(stop),
         on_event: None,
+        packing_cache: crate::cache::dir_for(args.no_cache),
     };
     let table = run(&sweep, &out, &opts)?;
     let done = (0..table.rows.len())
@@ -684,6 +685,9 @@ pub struct SweepArgs {
     /// Print the points and their folders, run nothing.
     #[arg(long)]
     pub dry_run: bool,
+    /// Neither read nor write the packing cache (every point compresses its own packing).
+    #[arg(long)]
+    pub no_cache: bool,
     /// Write every point's scenario and a SLURM job-array script (sweep.sbatch) instead of running.
     #[arg(long, conflicts_with_all = ["collect", "dry_run"])]
     pub slurm: bool,

@@ -28,6 +28,10 @@ pub struct RunOptions {
     pub stop: Option<Arc<AtomicBool>>,
     /// Receives every progress event; `None` prints them on stderr.
     pub on_event: Option<EventSink>,
+    /// The packing cache's folder (`None`: every point compresses its own
+    /// packing): points that share a packing compress it once (see
+    /// [`crate::cache`]).
+    pub packing_cache: Option<std::path::PathBuf>,
 }
 
 /// Progress of a sweep, one event per point start, finish or skip.
@@ -210,6 +214,17 @@ fn open_point(
     point: &SweepPoint,
     dir: &Path,
     registry: &PluginRegistry,
+    cache: Option<&Path>,
+) -> Result<(Simulation, Opened), GrainsError> {
+    let (mut sim, how) = open_point_uncached(point, dir, registry)?;
+    sim.use_packing_cache(cache.map(Path::to_path_buf));
+    Ok((sim, how))
+}
+
+fn open_point_uncached(
+    point: &SweepPoint,
+    dir: &Path,
+    registry: &PluginRegistry,
 ) -> Result<(Simulation, Opened), GrainsError> {
     let opts = SimOptions {
         threads: 1,
@@ -312,7 +327,12 @@ pub fn run(
                         label: p.label.clone(),
                     };
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        let (mut sim, how) = match open_point(p, &dir, &opts.registry) {
+                        let (mut sim, how) = match open_point(
+                            p,
+                            &dir,
+                            &opts.registry,
+                            opts.packing_cache.as_deref(),
+                        ) {
                             Ok(x) => x,
                             Err(e) => {
                                 emit(started());
