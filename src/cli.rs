@@ -48,6 +48,11 @@ enum Cmd {
         /// same).
         #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
         resume: Option<PathBuf>,
+        /// Neither read nor write the packing cache ($GRAINS_CACHE, else
+        /// $XDG_CACHE_HOME/grains/packings, else ~/.cache/grains/packings):
+        /// compress the packing here.
+        #[arg(long)]
+        no_cache: bool,
     },
     /// Validate a scenario and print it resolved, with derived numbers and scheduled systems.
     Check {
@@ -106,6 +111,9 @@ enum Cmd {
         /// Do not schedule the per-set profiler.
         #[arg(long)]
         no_profile: bool,
+        /// Neither read nor write the packing cache (compress the base cell here).
+        #[arg(long)]
+        no_cache: bool,
     },
 }
 
@@ -201,6 +209,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             steps,
             strain,
             resume,
+            no_cache,
         } => {
             let (l, out, mut sim) = match resume {
                 Some(dir) => {
@@ -243,7 +252,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 None => {
                     let l = load(&scenario)?;
                     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
-                    let sim = Simulation::new(
+                    let mut sim = Simulation::new(
                         &l,
                         &SimOptions {
                             threads,
@@ -251,6 +260,30 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                             registry,
                         },
                     )?;
+                    sim.use_packing_cache(crate::cache::dir_for(no_cache));
+                    if let Some(k) = crate::cache::key(&l) {
+                        match sim.packing_cache() {
+                            Some(d) => {
+                                let e = crate::cache::entry_path(d, &k);
+                                eprintln!(
+                                    "grains: packing {} ({})",
+                                    k.hex,
+                                    match crate::cache::lookup(&e, &k) {
+                                        Some((n, true)) => format!(
+                                            "in the cache: {}, {n} compression steps saved",
+                                            e.display()
+                                        ),
+                                        _ =>
+                                            format!("not in the cache {}: compressing", d.display()),
+                                    }
+                                );
+                            }
+                            None => eprintln!(
+                                "grains: packing {} (packing cache off: compressing)",
+                                k.hex
+                            ),
+                        }
+                    }
                     (l, out, sim)
                 }
             };
@@ -274,6 +307,9 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 reporter.update(p)
             })?;
             reporter.finish();
+            if let Some(p) = &meta.packing {
+                eprintln!("grains: {}", p.describe());
+            }
             if let Some(d) = &meta.failure {
                 eprintln!(
                     "grains: stopped by the watchdog at step {}: {} (outputs kept in {})",
@@ -353,6 +389,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             plot,
             json,
             no_profile,
+            no_cache,
         } => {
             let l = load(&scenario)?;
             let opts = crate::bench::BenchOptions {
@@ -362,6 +399,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                 width_factor: width_factor.max(1),
                 profile: !no_profile,
                 registry,
+                packing_cache: crate::cache::dir_for(no_cache),
                 ..Default::default()
             };
             let io = |e: std::io::Error, p: &PathBuf| GrainsError::Io {
@@ -396,11 +434,19 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
     }
 }
 
-/// A progress bar on a terminal, plain lines otherwise.
+/// The terminal's view of a run: one line per phase as it really is —
+/// the compression with its convergence measure (the gap's relative change
+/// per time unit against the tolerance, the wall stress against P_w: no
+/// ETA to its step cap), the warm-up with its strain, the stationarity
+/// test's decisions and its cap, the measurement with a real ETA. A bar
+/// on a terminal, a plain line every few seconds otherwise.
 struct Reporter {
     bar: Option<indicatif::ProgressBar>,
     phase: Option<crate::clock::Phase>,
     last_line: Instant,
+    started: Instant,
+    last_prep: Option<crate::sim::PrepProgress>,
+    tty: bool,
 }
 
 impl Reporter {
@@ -409,44 +455,123 @@ impl Reporter {
             bar: None,
             phase: None,
             last_line: Instant::now(),
+            started: Instant::now(),
+            last_prep: None,
+            tty: std::io::stderr().is_terminal(),
         }
     }
+
+    /// The phase's message (everything but the measurement's bar).
+    fn message(&self, p: &Progress) -> String {
+        use crate::clock::Phase;
+        match p.phase {
+            Phase::Prepare => match self.last_prep {
+                Some(c) if c.gap_change.is_finite() => format!(
+                    "step {}: gap change {:.2e} per time unit (converged below {:.0e}), wall stress {:.3} P_w{}",
+                    p.done,
+                    c.gap_change,
+                    c.tolerance,
+                    c.sigma_ratio,
+                    if c.piston { ", pistons closing in" } else { "" }
+                ),
+                _ => format!("step {}: walls closing in", p.done),
+            },
+            Phase::Warmup => match p.steady {
+                Some(s) => format!(
+                    "strain {:.3} of at least {:.2}, at most {:.1}: {} steady tests every {:.2}{}",
+                    p.strain,
+                    s.min_strain,
+                    s.cap_strain,
+                    s.windows,
+                    s.window_strain,
+                    if s.windows > 0 {
+                        format!(
+                            ", last: {}/{} quantities stationary",
+                            s.stationary, s.tested
+                        )
+                    } else {
+                        String::new()
+                    }
+                ),
+                None => format!("strain {:.3}", p.strain),
+            },
+            _ => format!("strain {:.3}", p.strain),
+        }
+    }
+
     fn update(&mut self, p: Progress) {
-        let tty = std::io::stderr().is_terminal();
+        use crate::clock::Phase;
+        if let Some(c) = p.prepare {
+            self.last_prep = Some(c);
+        }
         if self.phase != Some(p.phase) {
             if let Some(b) = self.bar.take() {
                 b.finish();
             }
             self.phase = Some(p.phase);
-            if tty {
-                let b = indicatif::ProgressBar::new(p.total);
-                b.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{prefix:>8} [{bar:40}] {pos}/{len} steps {msg} eta {eta}",
-                    )
-                    .unwrap()
-                    .progress_chars("=> "),
-                );
+            self.started = Instant::now();
+            if self.tty {
+                // only the measurement has a known length: a bar with an ETA;
+                // the compression and a steady-state warm-up end on a test
+                let b = if p.phase == Phase::Measure
+                    || (p.phase == Phase::Warmup && p.steady.is_none())
+                {
+                    let b = indicatif::ProgressBar::new(p.total);
+                    b.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{prefix:>8} [{bar:30}] {pos}/{len} steps {msg} eta {eta}",
+                        )
+                        .unwrap()
+                        .progress_chars("=> "),
+                    );
+                    b
+                } else {
+                    let b = indicatif::ProgressBar::new_spinner();
+                    b.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{prefix:>8} {spinner} {elapsed} {msg}",
+                        )
+                        .unwrap(),
+                    );
+                    b
+                };
                 b.set_prefix(p.phase.name());
                 self.bar = Some(b);
             } else {
-                eprintln!("[{}] started ({} steps at most)", p.phase.name(), p.total);
+                eprintln!(
+                    "[{}] started{}",
+                    p.phase.name(),
+                    match p.phase {
+                        Phase::Prepare =>
+                            format!(" (until the gap is steady; at most {} steps)", p.total),
+                        Phase::Warmup if p.steady.is_some() =>
+                            " (until the flow is steady, or its strain cap)".to_string(),
+                        _ => format!(" ({} steps)", p.total),
+                    }
+                );
             }
         }
+        let msg = self.message(&p);
         if let Some(b) = &self.bar {
             b.set_position(p.done);
-            b.set_message(format!("strain {:.3}", p.strain));
+            b.set_message(msg);
         } else if self.last_line.elapsed().as_secs_f64() > 5.0 {
             self.last_line = Instant::now();
-            eprintln!(
-                "[{}] {}/{} steps, strain {:.3}",
-                p.phase.name(),
-                p.done,
-                p.total,
-                p.strain
-            );
+            let eta = if p.phase == Phase::Measure && p.done > 0 {
+                let t = self.started.elapsed().as_secs_f64();
+                format!(
+                    ", {}/{} steps, eta {:.0} s",
+                    p.done,
+                    p.total,
+                    t * (p.total - p.done.min(p.total)) as f64 / p.done as f64
+                )
+            } else {
+                String::new()
+            };
+            eprintln!("[{}] {msg}{eta}", p.phase.name());
         }
     }
+
     fn finish(&mut self) {
         if let Some(b) = self.bar.take() {
             b.finish();

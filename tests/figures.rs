@@ -27,6 +27,8 @@ fn opts() -> FigureOptions {
         calibration: None,
         plans: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/figures"),
         log: std::sync::Arc::new(|m| eprintln!("figure: {m}")),
+        // the runs that share a packing compress it once (the same bytes)
+        packing_cache: Some(tree().join("packing_cache")),
     }
 }
 
