@@ -297,7 +297,10 @@ fn restart_without_the_contact_history_diverges() {
 }
 
 fn grains_bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_grains"))
+    let mut c = Command::new(env!("CARGO_BIN_EXE_grains"));
+    // never the user's packing cache (and every run compresses its own)
+    c.env("GRAINS_CACHE", "off");
+    c
 }
 
 /// Wait until the run in `dir` has written its first checkpoint and a

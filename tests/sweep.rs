@@ -1061,6 +1061,7 @@ fn command_line_collect_reports_missing_points() {
     let out = dir.join("out");
     let run = |args: &[&str]| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+            .env("GRAINS_CACHE", "off")
             .arg("sweep")
             .arg(&path)
             .arg("--out")
@@ -1086,6 +1087,7 @@ fn command_line_collect_reports_missing_points() {
     let err = run(&["--slurm", "--time", "00:01:00"]);
     assert!(err.contains("2 of 2 points to run"), "{err}");
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+        .env("GRAINS_CACHE", "off")
         .arg("run")
         .arg(out.join("seed=2/scenario.ron"))
         .arg("--out")
