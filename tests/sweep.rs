@@ -942,6 +942,7 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
         let st = std::process::Command::new("bash")
             .arg(&w.script)
             .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env("GRAINS_CACHE", "off")
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&st.stderr);

@@ -8,8 +8,9 @@
 //! latter measured on the spot by a probe: for each kind of run in the
 //! plan (walls or simple shear, frictional or not, body forces, energy
 //! budget, rheology and Γ̇ observables) a cell of at most
-//! [`PROBE_GRAINS`] grains of that scenario is compressed and sheared
-//! [`PROBE_STEPS`] timed steps on one thread. Shear steps come from the
+//! [`PROBE_GRAINS`] grains of that scenario is compressed (at most
+//! [`PROBE_PREPARE_TIME`]) and sheared [`PROBE_STEPS`] timed steps on one
+//! thread. Shear steps come from the
 //! scenario's gap estimate (warm-up at its minimum, and at its cap for the
 //! upper figure); the compression is bounded by its step cap.
 
@@ -23,9 +24,11 @@ use std::fmt::Write;
 use std::time::Instant;
 
 /// Largest cell of a probe, in mobile grains.
-pub const PROBE_GRAINS: usize = 200;
+pub const PROBE_GRAINS: usize = 600;
+/// Longest compression of a probe cell, in time units.
+pub const PROBE_PREPARE_TIME: f64 = 10.0;
 /// Timed shear steps of a probe.
-pub const PROBE_STEPS: u64 = 400;
+pub const PROBE_STEPS: u64 = 500;
 
 /// One run of the plan.
 #[derive(Debug, Clone)]
@@ -246,6 +249,9 @@ fn probe_scenario(l: &LoadedScenario) -> Result<LoadedScenario, GrainsError> {
         s.cell.width = (s.cell.width * f).max(6.0);
     }
     s.run.checkpoint_every = u64::MAX;
+    // dense enough to have the contacts of a sheared packing, cheap enough
+    // to be a probe
+    s.run.max_prepare_time = s.run.max_prepare_time.min(PROBE_PREPARE_TIME);
     let text = crate::scenario::ron_options()
         .to_string_pretty(&s, ron::ser::PrettyConfig::default())
         .map_err(|e| GrainsError::Io {
@@ -395,7 +401,7 @@ pub fn render(opts: &FigureOptions, plan: &DryRun, probe: &Probe) -> String {
         .collect();
     let _ = writeln!(
         o,
-        "# an estimate from a probe, not a measurement of the runs: ns per particle-step measured here ({:.1} s) over {PROBE_STEPS} shear steps of a cell of at most {PROBE_GRAINS} grains of each kind, on one thread of this machine as loaded now: {}",
+        "# an estimate from a probe, not a measurement of the runs: ns per particle-step measured here ({:.1} s) over {PROBE_STEPS} shear steps of a cell of at most {PROBE_GRAINS} grains of each kind (small cells cost more per particle-step), on one thread of this machine as loaded now: {}",
         probe.seconds,
         kinds.join("; ")
     );
