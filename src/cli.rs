@@ -225,7 +225,7 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                         out_dir: Some(dir.clone()),
                         registry,
                     };
-                    let sim = Simulation::resume_from(&l, &ck, &opts).map_err(|e| match e {
+                    let mut sim = Simulation::resume_from(&l, &ck, &opts).map_err(|e| match e {
                         crate::GrainsError::Checkpoint { path: p, message } if p.is_empty() => {
                             crate::GrainsError::Checkpoint {
                                 path: path.display().to_string(),
@@ -234,6 +234,9 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
                         }
                         e => e,
                     })?;
+                    // a compression resumed from a checkpoint is not stored
+                    // (its run folder's files span sessions), but says so
+                    sim.use_packing_cache(crate::cache::dir_for(no_cache));
                     eprintln!(
                         "grains: resuming {} at step {} ({})",
                         dir.display(),

@@ -309,7 +309,8 @@ pub struct Progress {
 /// Where the compression's convergence test stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrepProgress {
-    /// Relative change of the gap over the last time unit (NaN after the first).
+    /// Relative change of the gap over the last time unit (NaN at the end
+    /// of the first, which has nothing to compare with).
     pub gap_change: f64,
     /// `run.prepare_tolerance`: converged below it (with the walls loaded).
     pub tolerance: f64,
