@@ -83,8 +83,8 @@ fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     m
 }
 
-/// `meta.json` without timings, the checkpoint, the thread count and the
-/// packing report.
+/// `meta.json` without timings, the checkpoint, the thread count, the
+/// session count and the packing report.
 fn meta_core(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("meta.json")).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&s).unwrap();
@@ -95,6 +95,7 @@ fn meta_core(dir: &Path) -> serde_json::Value {
         "last_checkpoint",
         "packing",
         "threads",
+        "sessions",
     ] {
         o.remove(k);
     }
@@ -170,6 +171,28 @@ fn a_cached_packing_gives_the_same_run_as_compressing() {
     assert_eq!(pd.source, "cache");
     assert_same_outputs(&da, &dd);
     assert_same_state(&mut a, &mut d);
+    // a run that took its packing from the cache, stopped in its warm-up
+    // and resumed from its checkpoint, ends as the uninterrupted one
+    let df = fresh_dir("hit_resumed");
+    let l = loaded(SCENARIO);
+    let o = SimOptions {
+        threads: 1,
+        out_dir: Some(df.clone()),
+        ..Default::default()
+    };
+    let mut s = Simulation::new(&l, &o).unwrap();
+    s.use_packing_cache(Some(cache.clone()));
+    let m = s.run_to_step(Some(&df), pa.prepare_steps + 5003).unwrap();
+    assert_eq!(m.status, "interrupted");
+    assert_eq!(m.packing.unwrap().source, "cache");
+    drop(s);
+    let mut r = Simulation::resume(&l, &df.join("checkpoint.bin"), &o).unwrap();
+    let m = r.run_to_end(Some(&df)).unwrap();
+    assert_eq!((m.status.as_str(), m.sessions), ("completed", 2));
+    assert_eq!(m.packing.unwrap().source, "cache");
+    assert_same_outputs(&da, &df);
+    assert_same_state(&mut a, &mut r);
+    let _ = std::fs::remove_dir_all(df);
     // the control: a packing that is not the same changes the outputs
     let other = SCENARIO.replace("seed: 5", "seed: 6");
     let de = fresh_dir("otherseed");
