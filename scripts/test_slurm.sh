@@ -47,6 +47,8 @@ set -e
 cargo build --release --quiet --bin grains
 GRAINS="$ROOT/target/release/grains"
 WORK=$(mktemp -d /tmp/grains-test-slurm.XXXXXX)
+# the tasks inherit this: a test never touches the user's packing cache
+export GRAINS_CACHE="$WORK/packing_cache"
 
 cat >"$WORK/tiny.ron" <<'EOF'
 (
