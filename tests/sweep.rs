@@ -942,6 +942,7 @@ fn slurm_script_runs_each_point_and_collects_the_same_table() {
         let st = std::process::Command::new("bash")
             .arg(&w.script)
             .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env("GRAINS_CACHE", "off")
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&st.stderr);
@@ -1061,6 +1062,7 @@ fn command_line_collect_reports_missing_points() {
     let out = dir.join("out");
     let run = |args: &[&str]| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+            .env("GRAINS_CACHE", "off")
             .arg("sweep")
             .arg(&path)
             .arg("--out")
@@ -1086,6 +1088,7 @@ fn command_line_collect_reports_missing_points() {
     let err = run(&["--slurm", "--time", "00:01:00"]);
     assert!(err.contains("2 of 2 points to run"), "{err}");
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_grains"))
+        .env("GRAINS_CACHE", "off")
         .arg("run")
         .arg(out.join("seed=2/scenario.ron"))
         .arg("--out")
