@@ -146,18 +146,25 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             println!("\nderived:");
             println!("  t_c (two mean grains)   = {:.6e}", d.tc);
             println!(
-                "  dt                      = {:.6e} (= {} t_c)",
-                d.dt, l.scenario.time.dt_over_tc
+                "  t_osc = π√(m_eff/k_n)   = {:.6e} (= {:.4} t_c)",
+                d.tosc,
+                d.tosc / d.tc
             );
             println!(
-                "  dt while compressing    = {:.6e} (= {:.4} t_c)",
+                "  dt                      = {:.6e} (= {:.6} t_c = {:.6} t_osc, from {})",
+                d.dt, d.dt_over_tc, d.dt_over_tosc, d.dt_source
+            );
+            println!(
+                "  dt while compressing    = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
                 d.dt_prepare,
-                d.dt_prepare / d.tc
+                d.dt_prepare / d.tc,
+                d.dt_prepare / d.tosc
             );
             println!(
-                "  dt stability limit      = {:.6e} (= {:.4} t_c)",
+                "  dt stability limit      = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
                 d.dt_limit,
-                d.dt_limit / d.tc
+                d.dt_limit / d.tc,
+                d.dt_limit / d.tosc
             );
             println!("  damping ratio ζ         = {:.6}", d.zeta);
             let st = sim.store();

@@ -60,30 +60,47 @@ pub const MIN_BLOCKS: usize = 6;
 /// A numerical parameter varied by the study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum StudyAxis {
-    /// dt / t_c.
+    /// dt / t_osc (t_osc = π √(m_eff/k_n) of two mean grains).
     Dt,
     /// k_n / P.
     Stiffness,
     /// The Verlet-list skin, in d.
     Skin,
+    /// The restitution e (physics, not numerics: compared with the
+    /// scenario's own e, not with a "finest" value).
+    Restitution,
 }
 
 impl StudyAxis {
     /// The name used in the CSV and the plots.
     pub fn name(self) -> &'static str {
         match self {
-            StudyAxis::Dt => "dt_over_tc",
+            StudyAxis::Dt => "dt_over_tosc",
             StudyAxis::Stiffness => "stiffness",
             StudyAxis::Skin => "skin",
+            StudyAxis::Restitution => "restitution",
         }
     }
 
-    /// Which value of the axis is the most accurate ("finest") one.
-    pub fn finest(self, values: &[f64]) -> f64 {
+    /// The axis named `name` (as in [`StudyAxis::name`], or `dt`, `k`, `e`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "dt" | "dt_over_tosc" => Some(StudyAxis::Dt),
+            "k" | "stiffness" => Some(StudyAxis::Stiffness),
+            "skin" => Some(StudyAxis::Skin),
+            "e" | "restitution" => Some(StudyAxis::Restitution),
+            _ => None,
+        }
+    }
+
+    /// The reference value of the axis: the most accurate ("finest") one
+    /// for a numerical axis, the scenario's own value `centre` for e.
+    pub fn finest(self, values: &[f64], centre: f64) -> f64 {
         let it = values.iter().copied();
         match self {
             StudyAxis::Dt | StudyAxis::Skin => it.fold(f64::INFINITY, f64::min),
             StudyAxis::Stiffness => it.fold(f64::NEG_INFINITY, f64::max),
+            StudyAxis::Restitution => centre,
         }
     }
 }
@@ -123,17 +140,29 @@ fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
 }
 
+/// The scenario's own value of an axis (dt/t_osc from its derived dt).
+pub fn centre_value(l: &LoadedScenario, axis: StudyAxis) -> f64 {
+    let s = &l.scenario;
+    match axis {
+        StudyAxis::Dt => l.derived.dt_over_tosc,
+        StudyAxis::Stiffness => s.contact.stiffness,
+        StudyAxis::Skin => s.time.skin,
+        StudyAxis::Restitution => s.contact.restitution,
+    }
+}
+
 impl StudyPlan {
-    /// The full study: dt/t_c ∈ {1/10, 1/20, 1/50, 1/100, 1/200}, k_n/P ∈
-    /// {1e3, 1e4, 1e5, 1e6}, skin ∈ {0.05, 0.1, 0.2, 0.4}, each with the
-    /// scenario's own value added if it is not in the list.
+    /// The full study: dt/t_osc ∈ {1/200, 1/50, 1/33, 1/25, 1/20}, k_n/P ∈ {1e3, 1e4, 1e5, 1e6}, skin ∈ {0.05, 0.1,
+    /// 0.2, 0.4}, e ∈ {0.1, 0.5, 0.9}, each with the scenario's own value
+    /// added if it is not in the list.
     pub fn full(l: &LoadedScenario) -> Self {
         let s = &l.scenario;
+        let dt = centre_value(l, StudyAxis::Dt);
         Self {
             axes: vec![
                 AxisPlan {
                     axis: StudyAxis::Dt,
-                    values: with_centre(vec![0.1, 0.05, 0.02, 0.01, 0.005], s.time.dt_over_tc),
+                    values: with_centre(vec![0.005, 0.02, 0.03, 0.04, 0.05], dt),
                 },
                 AxisPlan {
                     axis: StudyAxis::Stiffness,
@@ -143,6 +172,10 @@ impl StudyPlan {
                     axis: StudyAxis::Skin,
                     values: with_centre(vec![0.05, 0.1, 0.2, 0.4], s.time.skin),
                 },
+                AxisPlan {
+                    axis: StudyAxis::Restitution,
+                    values: with_centre(vec![0.1, 0.5, 0.9], s.contact.restitution),
+                },
             ],
             warmup_strain: None,
             strain: None,
@@ -150,16 +183,18 @@ impl StudyPlan {
         }
     }
 
-    /// A 3-point version of each axis (dt/t_c ∈ {1/10, 1/50, 1/100}, k_n/P ∈
-    /// {1e3, 1e4, 1e5}, skin ∈ {0.1, 0.2, 0.4}, plus the scenario's values)
-    /// with at most 1 strain unit of warm-up and 2 of measurement.
+    /// A 3-point version of each axis (dt ∈ {¼, 1, 3} × the scenario's,
+    /// k_n/P ∈ {1e3, 1e4, 1e5}, skin ∈ {0.1, 0.2, 0.4}, e ∈ {0.1, 0.9},
+    /// plus the scenario's values) with at most 1 strain unit of warm-up
+    /// and 2 of measurement.
     pub fn quick(l: &LoadedScenario) -> Self {
         let s = &l.scenario;
+        let dt = centre_value(l, StudyAxis::Dt);
         Self {
             axes: vec![
                 AxisPlan {
                     axis: StudyAxis::Dt,
-                    values: with_centre(vec![0.1, 0.02, 0.01], s.time.dt_over_tc),
+                    values: with_centre(vec![0.25 * dt, 3.0 * dt], dt),
                 },
                 AxisPlan {
                     axis: StudyAxis::Stiffness,
@@ -169,11 +204,31 @@ impl StudyPlan {
                     axis: StudyAxis::Skin,
                     values: with_centre(vec![0.1, 0.2, 0.4], s.time.skin),
                 },
+                AxisPlan {
+                    axis: StudyAxis::Restitution,
+                    values: with_centre(vec![0.1, 0.9], s.contact.restitution),
+                },
             ],
             warmup_strain: Some(s.run.warmup_strain.min(1.0)),
             strain: Some(s.run.strain.min(2.0)),
             chunks: 24,
         }
+    }
+
+    /// Keep only the axes in `axes` (in the plan's order).
+    pub fn only(mut self, axes: &[StudyAxis]) -> Self {
+        self.axes.retain(|a| axes.contains(&a.axis));
+        self
+    }
+
+    /// Replace the values of `axis` (the scenario's own value is added).
+    pub fn with_values(mut self, l: &LoadedScenario, axis: StudyAxis, values: Vec<f64>) -> Self {
+        let v = with_centre(values, centre_value(l, axis));
+        match self.axes.iter_mut().find(|a| a.axis == axis) {
+            Some(a) => a.values = v,
+            None => self.axes.push(AxisPlan { axis, values: v }),
+        }
+        self
     }
 }
 
@@ -191,25 +246,28 @@ pub struct Measured {
 /// The numerical parameters of one run.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct RunParams {
-    /// dt / t_c.
-    pub dt_over_tc: f64,
+    /// dt / t_osc.
+    pub dt_over_tosc: f64,
     /// k_n / P.
     pub stiffness: f64,
     /// Skin, in d.
     pub skin: f64,
+    /// Restitution e.
+    pub restitution: f64,
 }
 
 impl RunParams {
     fn key(&self) -> String {
         format!(
-            "dt{:.4}_k{:.0e}_skin{:.3}",
-            self.dt_over_tc, self.stiffness, self.skin
+            "dt{:.4}_k{:.0e}_skin{:.3}_e{:.2}",
+            self.dt_over_tosc, self.stiffness, self.skin, self.restitution
         )
     }
     fn same(&self, o: &RunParams) -> bool {
-        same(self.dt_over_tc, o.dt_over_tc)
+        same(self.dt_over_tosc, o.dt_over_tosc)
             && same(self.stiffness, o.stiffness)
             && same(self.skin, o.skin)
+            && same(self.restitution, o.restitution)
     }
 }
 
@@ -224,6 +282,20 @@ pub struct RunResult {
     pub dt: f64,
     /// Binary contact time of two mean grains.
     pub tc: f64,
+    /// Undamped half period π √(m_eff/k_n) of two mean grains.
+    pub tosc: f64,
+    /// dt / t_c.
+    pub dt_over_tc: f64,
+    /// Restitution realised by head-on collisions of two mean grains at
+    /// this run's dt and contact law, mean over onset phases
+    /// ([`realised_restitution`]).
+    pub e_realised: f64,
+    /// The smallest e of those collisions (the onset phase matters).
+    pub e_realised_min: f64,
+    /// The largest.
+    pub e_realised_max: f64,
+    /// Their mean duration (first overlap to zero force), in t_c.
+    pub contact_time_over_tc: f64,
     /// Steps in all phases.
     pub steps: u64,
     /// Steps of warm-up and measurement.
@@ -250,8 +322,17 @@ pub struct RunResult {
     pub mu: Measured,
     /// Bulk packing fraction.
     pub phi: Measured,
-    /// Mean contact number per mobile grain.
+    /// Mean contact number per mobile grain, counting overlapping pairs
+    /// (δ > 0; the time series' `z_mean`).
     pub z: Measured,
+    /// Mean contact number counting only pairs that carry a force (f_n > 0):
+    /// with the no-tension clamp a separating pair can still overlap at zero force.
+    pub z_force: Measured,
+    /// Bulk stress ratio μ_b = τ / σ_zz,b at the cell centre, σ_zz,b = the
+    /// walls' σ_zz plus the z body force on the grains between each wall
+    /// and the centre per width (equal to μ_eff without body forces); the
+    /// bulk yield parameter is Y_b = μ_b / μ_c.
+    pub mu_bulk: Measured,
     /// Energy-closure error |R|/W over the measurement.
     pub closure: Measured,
     /// Bin centres of the velocity profile (from the cell centre).
@@ -273,6 +354,10 @@ pub struct ChunkSeries {
     pub phi: Vec<f64>,
     /// Z per chunk.
     pub z: Vec<f64>,
+    /// Z (f_n > 0) per chunk.
+    pub z_force: Vec<f64>,
+    /// μ_b per chunk.
+    pub mu_bulk: Vec<f64>,
     /// Signed R/W per chunk.
     pub closure: Vec<f64>,
     /// Mean gap per chunk.
@@ -323,6 +408,12 @@ pub struct StudyRow {
     pub phi: Difference,
     /// ΔZ.
     pub z: Difference,
+    /// ΔZ (f_n > 0).
+    pub z_force: Difference,
+    /// Δμ_b.
+    pub mu_bulk: Difference,
+    /// Δe realised (no error: a deterministic collision).
+    pub e_realised: Difference,
     /// RMS of Δu(z) over the bulk bins, relative to V.
     pub u_rms: Difference,
     /// Δ closure error.
@@ -357,8 +448,10 @@ pub fn variant(
     plan: &StudyPlan,
 ) -> Result<LoadedScenario, GrainsError> {
     let mut s = base.scenario.clone();
-    s.time.dt_over_tc = p.dt_over_tc;
+    s.time.dt_over_tc = None;
+    s.time.dt_over_tosc = Some(p.dt_over_tosc);
     s.contact.stiffness = p.stiffness;
+    s.contact.restitution = p.restitution;
     s.time.skin = p.skin;
     if let Some(w) = plan.warmup_strain {
         s.run.warmup_strain = w;
@@ -450,6 +543,200 @@ pub fn cpu_seconds() -> f64 {
     }
 }
 
+/// Head-on collisions the realised restitution is averaged over: their
+/// contact starts at evenly spaced phases of the time step.
+pub const COLLISION_PHASES: usize = 16;
+
+/// The restitution realised by head-on collisions at a run's dt.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct RealisedRestitution {
+    /// Mean over the [`COLLISION_PHASES`] onset phases.
+    pub mean: f64,
+    /// Smallest of them.
+    pub min: f64,
+    /// Largest of them.
+    pub max: f64,
+    /// Mean contact duration (first overlap to the normal force's zero).
+    pub duration: f64,
+}
+
+/// The restitution realised by head-on collisions of two grains of the mean
+/// diameter and density at the scenario's contact law and time step (its
+/// `time` and `contact` fields; walls, forcing, observables and plugins are
+/// dropped), closing at √(P/ρ). The contact's first overlap falls at a
+/// different fraction of a step in each of the [`COLLISION_PHASES`]
+/// collisions, as it does at random in a flow: the error of one collision
+/// depends on that phase, and the mean over phases is what a flow's
+/// collisions realise. The collisions are integrated by the same kernels as
+/// a run, so the result carries the integrator's error at that dt exactly;
+/// the analytic values are the requested e and
+/// [`crate::contact::ContactParams::contact_time`].
+pub fn realised_restitution(
+    s: &crate::scenario::Scenario,
+    registry: &PluginRegistry,
+) -> Result<RealisedRestitution, GrainsError> {
+    let mut r = RealisedRestitution {
+        min: f64::INFINITY,
+        max: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    for k in 0..COLLISION_PHASES {
+        let (e, t) = head_on(s, registry, k as f64 / COLLISION_PHASES as f64)?;
+        r.mean += e / COLLISION_PHASES as f64;
+        r.duration += t / COLLISION_PHASES as f64;
+        r.min = r.min.min(e);
+        r.max = r.max.max(e);
+    }
+    Ok(r)
+}
+
+/// One head-on collision whose first overlap falls `phase` (in [0, 1)) of a
+/// step after a step boundary: (realised e, contact duration).
+fn head_on(
+    s: &crate::scenario::Scenario,
+    registry: &PluginRegistry,
+    phase: f64,
+) -> Result<(f64, f64), GrainsError> {
+    use glam::DVec2;
+    let mut b = s.clone();
+    b.name = format!("{}_head_on", s.name);
+    b.forcing.clear();
+    b.observables.clear();
+    b.plugins.clear();
+    b.simple_shear = None;
+    b.walls.pressure_steps.clear();
+    b.cell.width = 40.0;
+    let ron = ron_options()
+        .to_string_pretty(&b, ron::ser::PrettyConfig::default())
+        .expect("a scenario always serialises");
+    let l = LoadedScenario::from_str(&ron, "<head-on collision>")?;
+    let d = s.grains.diameter;
+    let mass = s.grains.density * std::f64::consts::PI * d * d / 4.0;
+    let v0 = (s.walls.pressure / s.grains.density).sqrt();
+    let disk = |x: f64, v: f64| crate::store::GrainInit {
+        pos: DVec2::new(x, 5.0 * d),
+        vel: DVec2::new(v, 0.0),
+        omega: 0.0,
+        radius: 0.5 * d,
+        mass,
+        body: crate::store::FREE,
+    };
+    // start (2 + phase · v0 dt) % of d apart, closing at v0: the overlap
+    // begins at step 0.02 d / (v0 dt) + 1 − phase … (the first drift already
+    // moves them by v0 dt)
+    let gap = 0.02 * d + (1.0 - phase) * v0 * l.derived.dt;
+    let g = [
+        disk(10.0 * d, 0.5 * v0),
+        disk(10.0 * d + d + gap, -0.5 * v0),
+    ];
+    let mut sim = Simulation::with_grains(
+        &l,
+        &g,
+        &SimOptions {
+            threads: 1,
+            out_dir: None,
+            registry: registry.clone(),
+        },
+    )?;
+    let prm = *sim.world.resource::<crate::contact::ContactParams>();
+    let damp = prm.damp_prefactor * (0.5 * mass).sqrt();
+    let dt = sim.clock().dt;
+    // (overlap, unclamped normal force k δ + c δ̇, closing speed) by stable id
+    let state = |sim: &Simulation| {
+        let st = sim.store();
+        let (a, b) = (st.slot_of[0] as usize, st.slot_of[1] as usize);
+        let delta = d - (st.pos[b] - st.pos[a]).length();
+        let closing = st.vel[a].x - st.vel[b].x;
+        (delta, prm.kn * delta + damp * closing, closing)
+    };
+    let (mut t_start, mut t_end) = (None, None);
+    let mut prev = state(&sim);
+    // the collision takes t_c ≈ 1/(ω₀) … π/ω₀ plus 0.02 d / v0 of approach;
+    // a generous cap that no finite e and dt reaches
+    let cap = (100.0 * prm.contact_time(0.5 * mass) / dt) as u64 + (0.1 * d / v0 / dt) as u64;
+    for k in 1..=cap {
+        sim.step();
+        let cur = state(&sim);
+        let t = k as f64 * dt;
+        if t_start.is_none() && prev.0 <= 0.0 && cur.0 > 0.0 {
+            t_start = Some(t - dt * cur.0 / (cur.0 - prev.0));
+        }
+        if t_start.is_some() && t_end.is_none() && prev.1 > 0.0 && cur.1 <= 0.0 {
+            t_end = Some(t - dt * cur.1 / (cur.1 - prev.1));
+        }
+        // separated by 1 % of d: the collision is over
+        if t_end.is_some() && cur.0 < -0.01 * d {
+            return Ok((-cur.2 / v0, t_end.unwrap() - t_start.unwrap()));
+        }
+        prev = cur;
+    }
+    Err(GrainsError::Invalid {
+        origin: "<head-on collision>".into(),
+        field: "contact".into(),
+        position: Default::default(),
+        message: format!("the head-on collision did not end within {cap} steps"),
+    })
+}
+
+/// Contact numbers and bulk stresses of one sample.
+#[derive(Clone, Copy, Default)]
+struct ContactSample {
+    /// Overlapping pairs (free–free counted twice) per mobile grain.
+    z_overlap: f64,
+    /// Force-carrying pairs per mobile grain.
+    z_force: f64,
+    /// τ on the top wall.
+    tau: f64,
+    /// σ_zz at the cell centre from the walls and the body forces.
+    sigma_bulk: f64,
+}
+
+/// Sample Z two ways and the bulk normal stress (see [`RunResult::mu_bulk`]).
+fn sample_contacts(sim: &mut Simulation) -> ContactSample {
+    use crate::broad_phase::{NeighborList, OPEN};
+    use crate::forcing::ZoneForce;
+    use crate::scenario::{Anchor, Axis};
+    use crate::store::FREE;
+    use crate::walls::{wall_normal_stress, wall_shear_stress};
+    let (wb, wt) = sim.walls().expect("a shear cell has walls");
+    let width = sim.store().width;
+    let (mut f_top, mut f_bot) = (0.0, 0.0);
+    let mut q = sim.world.query::<&ZoneForce>();
+    for z in q.iter(&sim.world) {
+        if z.direction == Axis::Z {
+            match z.anchor {
+                Anchor::TopWall => f_top += z.applied.y,
+                Anchor::BottomWall => f_bot += z.applied.y,
+                Anchor::Center => {}
+            }
+        }
+    }
+    let st = sim.store();
+    let nl = sim.world.resource::<NeighborList>();
+    let (mut ov, mut fo) = (0usize, 0usize);
+    for ((p, &state), out) in nl.pairs.iter().zip(&nl.state).zip(&nl.out) {
+        if state != OPEN {
+            let both = st.body[p.i as usize] == FREE && st.body[p.j as usize] == FREE;
+            let w = if both { 2 } else { 1 };
+            ov += w;
+            // a clamped normal force caps the tangential one at zero too
+            if out.f != glam::DVec2::ZERO {
+                fo += w;
+            }
+        }
+    }
+    let n = st.n_free.max(1) as f64;
+    ContactSample {
+        z_overlap: ov as f64 / n,
+        z_force: fo as f64 / n,
+        tau: wall_shear_stress(&wt, width),
+        sigma_bulk: 0.5
+            * (wall_normal_stress(&wt, width)
+                + wall_normal_stress(&wb, width)
+                + (f_bot - f_top) / width),
+    }
+}
+
 /// Cumulative sums of the profiles, to difference at chunk boundaries.
 #[derive(Clone, Default)]
 struct ProfileSums {
@@ -538,11 +825,23 @@ pub fn run_one(
     };
     let mut energy_snap = vec![energy(&sim)];
     let mut strain_snap = vec![strain0];
-    for _ in 0..chunks {
-        sim.steps(per_chunk);
-        if sim.halted().is_some() {
-            break;
+    // per chunk: sums of the contact samples and their count
+    let mut cs: Vec<(ContactSample, f64)> = Vec::new();
+    'chunks: for _ in 0..chunks {
+        let mut acc = (ContactSample::default(), 0.0);
+        for _ in 0..per_chunk / every {
+            sim.steps(every);
+            if sim.halted().is_some() {
+                break 'chunks;
+            }
+            let x = sample_contacts(&mut sim);
+            acc.0.z_overlap += x.z_overlap;
+            acc.0.z_force += x.z_force;
+            acc.0.tau += x.tau;
+            acc.0.sigma_bulk += x.sigma_bulk;
+            acc.1 += 1.0;
         }
+        cs.push(acc);
         prof_snap.push(profile_sums(sim.profiles().expect("profiles")));
         energy_snap.push(energy(&sim));
         strain_snap.push(sim.clock().strain);
@@ -591,6 +890,15 @@ pub fn run_one(
     let z_chunks: Vec<f64> = (0..nc).map(|k| z_block(k, k + 1)).collect();
     let mu = measured_by(mu_block(0, nc), nc, chunk_strain, &mu_block);
     let z = measured_by(z_block(0, nc), nc, chunk_strain, &z_block);
+    let cs_sum = |a: usize, b: usize, f: fn(&ContactSample) -> f64| {
+        cs[a..b].iter().map(|c| f(&c.0)).sum::<f64>()
+    };
+    let cs_n = |a: usize, b: usize| cs[a..b].iter().map(|c| c.1).sum::<f64>();
+    let zf_block = |a: usize, b: usize| cs_sum(a, b, |c| c.z_force) / cs_n(a, b);
+    let mub_block =
+        |a: usize, b: usize| (cs_sum(a, b, |c| c.tau) / cs_sum(a, b, |c| c.sigma_bulk)).abs();
+    let z_force = measured_by(zf_block(0, nc), nc, chunk_strain, &zf_block);
+    let mu_bulk = measured_by(mub_block(0, nc), nc, chunk_strain, &mub_block);
 
     // profiles: u(z) per bin and bulk φ per chunk
     let prof = sim.profiles().expect("profiles");
@@ -662,6 +970,8 @@ pub fn run_one(
         mu: mu_chunks,
         phi: phi_chunks,
         z: z_chunks,
+        z_force: (0..nc).map(|k| zf_block(k, k + 1)).collect(),
+        mu_bulk: (0..nc).map(|k| mub_block(k, k + 1)).collect(),
         closure: rel,
         gap: gaps,
         u: per
@@ -670,12 +980,19 @@ pub fn run_one(
             .collect(),
     };
 
+    let er = realised_restitution(&l.scenario, registry)?;
     let clock = sim.clock();
     Ok(RunResult {
         params: p,
         key: p.key(),
         dt: l.derived.dt,
         tc: l.derived.tc,
+        tosc: l.derived.tosc,
+        dt_over_tc: l.derived.dt_over_tc,
+        e_realised: er.mean,
+        e_realised_min: er.min,
+        e_realised_max: er.max,
+        contact_time_over_tc: er.duration / l.derived.tc,
         steps: clock.step,
         shear_steps: clock.step - (step0 - warm),
         neighbor_builds: sim
@@ -692,6 +1009,8 @@ pub fn run_one(
         mu,
         phi,
         z,
+        z_force,
+        mu_bulk,
         closure,
         z_bins,
         u,
@@ -756,16 +1075,18 @@ pub fn run_study(
     let t0 = Instant::now();
     let s = &base.scenario;
     let centre = RunParams {
-        dt_over_tc: s.time.dt_over_tc,
+        dt_over_tosc: centre_value(base, StudyAxis::Dt),
         stiffness: s.contact.stiffness,
         skin: s.time.skin,
+        restitution: s.contact.restitution,
     };
     let at = |axis: StudyAxis, v: f64| {
         let mut p = centre;
         match axis {
-            StudyAxis::Dt => p.dt_over_tc = v,
+            StudyAxis::Dt => p.dt_over_tosc = v,
             StudyAxis::Stiffness => p.stiffness = v,
             StudyAxis::Skin => p.skin = v,
+            StudyAxis::Restitution => p.restitution = v,
         }
         p
     };
@@ -781,24 +1102,34 @@ pub fn run_study(
     let mut runs: Vec<RunResult> = Vec::new();
     for (i, p) in todo.iter().enumerate() {
         log(&format!(
-            "[{}/{}] dt/t_c = {}, k_n/P = {:.0e}, skin = {} ...",
+            "[{}/{}] dt/t_osc = {}, k_n/P = {:.0e}, skin = {}, e = {} ...",
             i + 1,
             todo.len(),
-            p.dt_over_tc,
+            p.dt_over_tosc,
             p.stiffness,
-            p.skin
+            p.skin,
+            p.restitution
         ));
         let r = run_one(base, *p, plan, registry)?;
         log(&format!(
-            "        {:.1} s ({} steps), mu = {:.4} ± {:.4}, phi = {:.4} ± {:.4}, Z = {:.3} ± {:.3}, closure = {:.2e} ± {:.1e}, {}",
+            "        {:.1} s wall, {:.1} s CPU ({} steps, dt = {:.5} t_c), e_real = {:.4} [{:.4}, {:.4}], mu = {:.4} ± {:.4}, mu_b = {:.4} ± {:.4}, phi = {:.4} ± {:.4}, Z = {:.3} ± {:.3}, Z_f = {:.3} ± {:.3}, closure = {:.2e} ± {:.1e}, {}",
             r.wall_seconds,
+            r.cpu_seconds,
             r.steps,
+            r.dt_over_tc,
+            r.e_realised,
+            r.e_realised_min,
+            r.e_realised_max,
             r.mu.value,
             r.mu.error,
+            r.mu_bulk.value,
+            r.mu_bulk.error,
             r.phi.value,
             r.phi.error,
             r.z.value,
             r.z.error,
+            r.z_force.value,
+            r.z_force.error,
             r.closure.value,
             r.closure.error,
             r.status
@@ -808,7 +1139,13 @@ pub fn run_study(
     let find = |p: &RunParams| runs.iter().position(|r| r.params.same(p)).unwrap();
     let mut rows = Vec::new();
     for a in &plan.axes {
-        let fine = at(a.axis, a.axis.finest(&a.values));
+        let c = match a.axis {
+            StudyAxis::Dt => centre.dt_over_tosc,
+            StudyAxis::Stiffness => centre.stiffness,
+            StudyAxis::Skin => centre.skin,
+            StudyAxis::Restitution => centre.restitution,
+        };
+        let fine = at(a.axis, a.axis.finest(&a.values, c));
         let ri = find(&fine);
         for &v in &a.values {
             let i = find(&at(a.axis, v));
@@ -822,6 +1159,19 @@ pub fn run_study(
                 mu: scalar_diff(&r.mu, &f.mu, same_run),
                 phi: scalar_diff(&r.phi, &f.phi, same_run),
                 z: scalar_diff(&r.z, &f.z, same_run),
+                z_force: scalar_diff(&r.z_force, &f.z_force, same_run),
+                mu_bulk: scalar_diff(&r.mu_bulk, &f.mu_bulk, same_run),
+                e_realised: scalar_diff(
+                    &Measured {
+                        value: r.e_realised,
+                        ..Default::default()
+                    },
+                    &Measured {
+                        value: f.e_realised,
+                        ..Default::default()
+                    },
+                    same_run,
+                ),
                 u_rms: profile_diff(r, f, s.walls.speed),
                 closure: scalar_diff(&r.closure, &f.closure, same_run),
             });
@@ -844,11 +1194,18 @@ pub const CSV_COLUMNS: &[&str] = &[
     "value",
     "reference",
     "run",
+    "dt_over_tosc",
     "dt_over_tc",
     "stiffness",
     "skin",
+    "restitution",
     "dt",
     "tc",
+    "tosc",
+    "e_realised",
+    "e_realised_min",
+    "e_realised_max",
+    "contact_time_over_tc",
     "steps",
     "shear_steps",
     "neighbor_builds",
@@ -876,6 +1233,18 @@ pub const CSV_COLUMNS: &[&str] = &[
     "d_z",
     "d_z_sigma",
     "z_significant",
+    "z_force",
+    "z_force_err",
+    "z_force_block_strain",
+    "d_z_force",
+    "d_z_force_sigma",
+    "z_force_significant",
+    "mu_bulk",
+    "mu_bulk_err",
+    "mu_bulk_block_strain",
+    "d_mu_bulk",
+    "d_mu_bulk_sigma",
+    "mu_bulk_significant",
     "u_rms_over_v",
     "u_noise_over_v",
     "u_significant",
@@ -904,11 +1273,18 @@ pub fn csv(study: &Study) -> String {
             format!("{}", row.value),
             row.reference.to_string(),
             r.key.clone(),
-            format!("{}", r.params.dt_over_tc),
+            format!("{}", r.params.dt_over_tosc),
+            format!("{:.6}", r.dt_over_tc),
             format!("{}", r.params.stiffness),
             format!("{}", r.params.skin),
+            format!("{}", r.params.restitution),
             format!("{:.6e}", r.dt),
             format!("{:.6e}", r.tc),
+            format!("{:.6e}", r.tosc),
+            format!("{:.6}", r.e_realised),
+            format!("{:.6}", r.e_realised_min),
+            format!("{:.6}", r.e_realised_max),
+            format!("{:.6}", r.contact_time_over_tc),
             r.steps.to_string(),
             r.shear_steps.to_string(),
             r.neighbor_builds.to_string(),
@@ -924,6 +1300,10 @@ pub fn csv(study: &Study) -> String {
             d(&row.phi),
             m(&r.z),
             d(&row.z),
+            m(&r.z_force),
+            d(&row.z_force),
+            m(&r.mu_bulk),
+            d(&row.mu_bulk),
             d(&row.u_rms),
             m(&r.closure),
             d(&row.closure),
@@ -1010,6 +1390,7 @@ fn label(axis: StudyAxis, v: f64) -> String {
         StudyAxis::Dt => format!("1/{:.0}", 1.0 / v),
         StudyAxis::Stiffness => format!("{v:.0e}"),
         StudyAxis::Skin => format!("{v}"),
+        StudyAxis::Restitution => format!("e={v}"),
     }
 }
 
@@ -1035,6 +1416,7 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
         StudyAxis::Dt => RGBColor(31, 119, 180),
         StudyAxis::Stiffness => RGBColor(214, 39, 40),
         StudyAxis::Skin => RGBColor(44, 160, 44),
+        StudyAxis::Restitution => RGBColor(148, 103, 189),
     };
     type Get = fn(&StudyRow, &RunResult) -> (f64, f64);
     let specs: [(&str, bool, Get); 5] = [
@@ -1187,7 +1569,7 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
     for (a, txt) in [
         (
             StudyAxis::Dt,
-            "dt/t_c varied (k_n/P, skin at the scenario's)",
+            "dt/t_osc varied (k_n/P, skin, e at the scenario's)",
         ),
         (
             StudyAxis::Stiffness,
@@ -1196,6 +1578,10 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
         (
             StudyAxis::Skin,
             "skin varied (physics unchanged: cost only)",
+        ),
+        (
+            StudyAxis::Restitution,
+            "e varied (against the scenario's e)",
         ),
     ] {
         let c = colours(a);
@@ -1209,7 +1595,7 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
     }
     for txt in [
         "errors against the finest run of each axis".to_string(),
-        "(smallest dt, stiffest contact, smallest skin);".to_string(),
+        "(smallest dt, stiffest contact, smallest skin; e: the scenario's);".to_string(),
         "bars: ±2σ, σ = combined block-mean standard error;".to_string(),
         "u(z): bar = RMS that pure noise would give;".to_string(),
         "closure: the value itself, not a difference".to_string(),
@@ -1227,14 +1613,17 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
 /// Print the study as a table, one line per axis point.
 pub fn print_table(study: &Study) {
     println!(
-        "{:<11} {:>8} {:>8} {:>10} {:>21} {:>21} {:>19} {:>19} {:>11}",
+        "{:<12} {:>8} {:>8} {:>10} {:>8} {:>19} {:>19} {:>19} {:>19} {:>19} {:>19} {:>11}",
         "axis",
         "value",
-        "wall_s",
+        "cpu_s",
         "steps",
+        "e_real",
         "d_mu (±σ)",
+        "d_mu_b (±σ)",
         "d_phi (±σ)",
         "d_Z (±σ)",
+        "d_Z_f (±σ)",
         "u_rms/V (noise)",
         "closure"
     );
@@ -1249,27 +1638,33 @@ pub fn print_table(study: &Study) {
             )
         };
         println!(
-            "{:<11} {:>8} {:>8.1} {:>10} {:>21} {:>21} {:>19} {:>19} {:>11.2e}",
+            "{:<12} {:>8} {:>8.1} {:>10} {:>8.4} {:>19} {:>19} {:>19} {:>19} {:>19} {:>19} {:>11.2e}",
             row.axis.name(),
             label(row.axis, row.value),
-            r.wall_seconds,
+            r.cost_seconds(),
             r.steps,
+            r.e_realised,
             f(&row.mu),
+            f(&row.mu_bulk),
             f(&row.phi),
             f(&row.z),
+            f(&row.z_force),
             f(&row.u_rms),
             r.closure.value
         );
     }
-    println!("(* = significant: |d| > 2σ; errors against the finest run of each axis)");
+    println!(
+        "(* = significant: |d| > 2σ; errors against the finest run of each axis, e against the scenario's e)"
+    );
 }
 
 /// The studies `grains study` runs.
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum StudyCommand {
-    /// Accuracy against cost: vary dt/t_c, k_n/P and the skin one at a time,
-    /// report wall time and the error of μ_eff, φ, Z, u(z) and the energy
-    /// closure against the finest run of each axis, with error bars.
+    /// Accuracy against cost: vary dt/t_osc, k_n/P, the skin and e one at a
+    /// time, report CPU time and the error of μ_eff, μ_b, φ, Z (two counts),
+    /// u(z), the energy closure and the realised restitution against the
+    /// finest run of each axis, with error bars.
     Accuracy {
         /// Scenario file (RON), e.g. scenarios/accuracy_cell.ron.
         scenario: PathBuf,
@@ -1279,23 +1674,165 @@ pub enum StudyCommand {
         /// 3 points per axis and at most 1 + 2 strain units (about 2 minutes on the accuracy cell).
         #[arg(long)]
         quick: bool,
+        /// Only these axes, comma-separated (dt, k, skin, e).
+        #[arg(long, value_delimiter = ',')]
+        axes: Vec<String>,
+        /// The values of one axis, `AXIS=v1,v2,…` (repeatable); the
+        /// scenario's own value is added.
+        #[arg(long)]
+        values: Vec<String>,
+        /// Run around this restitution instead of the scenario's.
+        #[arg(long)]
+        restitution: Option<f64>,
+        /// Run around this k_n/P instead of the scenario's.
+        #[arg(long)]
+        stiffness: Option<f64>,
+        /// Run around this dt/t_osc instead of the scenario's.
+        #[arg(long)]
+        dt_over_tosc: Option<f64>,
+        /// Measured strain (overrides the scenario's and --quick's).
+        #[arg(long)]
+        strain: Option<f64>,
+        /// Warm-up strain (overrides the scenario's and --quick's).
+        #[arg(long)]
+        warmup: Option<f64>,
     },
+    /// The restitution realised by head-on collisions of two mean grains
+    /// (mean, min and max over onset phases) at each dt/t_osc and e given,
+    /// with the scenario's contact law otherwise. Seconds, no flow run.
+    Collision {
+        /// Scenario file (RON).
+        scenario: PathBuf,
+        /// dt/t_osc values, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "0.001,0.005,0.0118,0.02,0.03,0.04,0.05"
+        )]
+        dt: Vec<f64>,
+        /// Restitutions, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.5,0.9")]
+        e: Vec<f64>,
+    },
+}
+
+/// Print the realised restitution of head-on collisions at each dt/t_osc
+/// of `dts` and each e of `es` (the scenario's contact law otherwise).
+fn collision_table(
+    l: &LoadedScenario,
+    dts: &[f64],
+    es: &[f64],
+    registry: &PluginRegistry,
+) -> Result<(), GrainsError> {
+    println!(
+        "{:>6} {:>12} {:>10} {:>10} {:>10} {:>10} {:>10} {:>12}",
+        "e", "dt/t_osc", "dt/t_c", "e_mean", "e_min", "e_max", "rel_err", "t_contact/t_c"
+    );
+    for &e in es {
+        for &f in dts {
+            let mut s = l.scenario.clone();
+            s.contact.restitution = e;
+            s.time.dt_over_tc = None;
+            s.time.dt_over_tosc = Some(f);
+            let ron = ron_options()
+                .to_string_pretty(&s, ron::ser::PrettyConfig::default())
+                .expect("a scenario always serialises");
+            let v = LoadedScenario::from_str(&ron, &l.origin)?;
+            let r = realised_restitution(&v.scenario, registry)?;
+            println!(
+                "{:>6} {:>12} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>+10.4} {:>12.5}",
+                e,
+                f,
+                v.derived.dt_over_tc,
+                r.mean,
+                r.min,
+                r.max,
+                (r.mean - e) / e,
+                r.duration / v.derived.tc
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Run a `grains study` command.
 pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), GrainsError> {
     match what {
+        StudyCommand::Collision { scenario, dt, e } => {
+            let l = LoadedScenario::from_file(&scenario)?;
+            collision_table(&l, &dt, &e, &registry)
+        }
         StudyCommand::Accuracy {
             scenario,
             out,
             quick,
+            axes,
+            values,
+            restitution,
+            stiffness,
+            dt_over_tosc,
+            strain,
+            warmup,
         } => {
-            let l = LoadedScenario::from_file(&scenario)?;
-            let plan = if quick {
+            let mut l = LoadedScenario::from_file(&scenario)?;
+            let bad = |field: &str, message: String| GrainsError::Invalid {
+                origin: "grains study accuracy".into(),
+                field: field.into(),
+                position: Default::default(),
+                message,
+            };
+            if restitution.is_some() || stiffness.is_some() || dt_over_tosc.is_some() {
+                let mut s = l.scenario.clone();
+                if let Some(e) = restitution {
+                    s.contact.restitution = e;
+                }
+                if let Some(k) = stiffness {
+                    s.contact.stiffness = k;
+                }
+                if let Some(f) = dt_over_tosc {
+                    s.time.dt_over_tc = None;
+                    s.time.dt_over_tosc = Some(f);
+                }
+                let ron = ron_options()
+                    .to_string_pretty(&s, ron::ser::PrettyConfig::default())
+                    .expect("a scenario always serialises");
+                l = LoadedScenario::from_str(&ron, &l.origin)?;
+            }
+            let mut plan = if quick {
                 StudyPlan::quick(&l)
             } else {
                 StudyPlan::full(&l)
             };
+            for v in &values {
+                let Some((name, list)) = v.split_once('=') else {
+                    return Err(bad("--values", format!("expected AXIS=v1,v2,…, got `{v}`")));
+                };
+                let axis = StudyAxis::from_name(name).ok_or_else(|| {
+                    bad(
+                        "--values",
+                        format!("unknown axis `{name}` (dt, k, skin, e)"),
+                    )
+                })?;
+                let vals: Result<Vec<f64>, _> =
+                    list.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                let vals = vals.map_err(|e| bad("--values", format!("`{list}`: {e}")))?;
+                plan = plan.with_values(&l, axis, vals);
+            }
+            if !axes.is_empty() {
+                let mut keep = Vec::new();
+                for a in &axes {
+                    keep.push(StudyAxis::from_name(a).ok_or_else(|| {
+                        bad("--axes", format!("unknown axis `{a}` (dt, k, skin, e)"))
+                    })?);
+                }
+                plan = plan.only(&keep);
+            }
+            if strain.is_some() {
+                plan.strain = strain;
+            }
+            if warmup.is_some() {
+                plan.warmup_strain = warmup;
+            }
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("runs").join(format!("accuracy_{}", l.scenario.name))
             });

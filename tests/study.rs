@@ -21,9 +21,10 @@ fn quick_study_on_a_tiny_cell() {
     let plan = StudyPlan::quick(&l);
     let study = run_study(&l, &plan, &Default::default(), &mut |m| eprintln!("{m}")).unwrap();
 
-    // one row per axis point, 3 axes × 3 values, the centre run shared
-    assert_eq!(study.rows.len(), 9);
-    assert_eq!(study.runs.len(), 7);
+    // one row per axis point, 3 axes × 3 values and e ∈ {0.1, 0.9}, the
+    // centre run shared
+    assert_eq!(study.rows.len(), 11);
+    assert_eq!(study.runs.len(), 8);
     for r in &study.runs {
         assert_eq!(r.status, "completed", "{}", r.key);
     }
@@ -33,19 +34,32 @@ fn quick_study_on_a_tiny_cell() {
     assert_eq!(text, csv(&study));
     let lines: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
     assert_eq!(lines[0].split(',').collect::<Vec<_>>(), CSV_COLUMNS);
-    assert_eq!(lines.len(), 1 + 9);
+    assert_eq!(lines.len(), 1 + 11);
     let col = |name: &str| CSV_COLUMNS.iter().position(|c| *c == name).unwrap();
     for l in &lines[1..] {
         let f: Vec<&str> = l.split(',').collect();
         assert_eq!(f.len(), CSV_COLUMNS.len(), "{l}");
         if f[col("reference")] == "true" {
-            for c in ["d_mu", "d_phi", "d_z", "u_rms_over_v", "d_closure"] {
+            for c in [
+                "d_mu",
+                "d_phi",
+                "d_z",
+                "d_z_force",
+                "d_mu_bulk",
+                "u_rms_over_v",
+                "d_closure",
+            ] {
                 assert_eq!(f[col(c)].parse::<f64>().unwrap(), 0.0, "{c} of {l}");
             }
             assert_eq!(f[col("mu_significant")], "false");
         }
     }
-    for a in [StudyAxis::Dt, StudyAxis::Stiffness, StudyAxis::Skin] {
+    for a in [
+        StudyAxis::Dt,
+        StudyAxis::Stiffness,
+        StudyAxis::Skin,
+        StudyAxis::Restitution,
+    ] {
         let refs: Vec<_> = study
             .rows
             .iter()
@@ -64,13 +78,26 @@ fn quick_study_on_a_tiny_cell() {
             .unwrap();
         study.runs[row.run].closure
     };
-    let (coarse, fine) = (closure_at(0.1), closure_at(0.01));
-    eprintln!("closure: dt = t_c/10 {coarse:?}, dt = t_c/100 {fine:?}");
-    // first-order (or better) integration error: ten times the step should
-    // show well over three times the closure error
+    let dt0 = l.derived.dt_over_tosc;
+    let (coarse, fine) = (closure_at(3.0 * dt0), closure_at(0.25 * dt0));
+    eprintln!("closure: dt = 3 × default {coarse:?}, dt = default / 4 {fine:?}");
+    // first-order (or better) integration error: twelve times the step
+    // should show well over three times the closure error
     assert!(
         coarse.value > 3.0 * fine.value,
-        "closure at t_c/10 {coarse:?} not above 3 × that at t_c/100 {fine:?}"
+        "closure at 3 × the default dt {coarse:?} not above 3 × that at a quarter {fine:?}"
     );
+    // the realised restitution of each run is reported, and the coarse step
+    // misses the requested e by more than the fine one
+    let e_at = |dt: f64| {
+        let row = study
+            .rows
+            .iter()
+            .find(|r| r.axis == StudyAxis::Dt && (r.value - dt).abs() < 1e-12)
+            .unwrap();
+        study.runs[row.run].e_realised
+    };
+    let e = l.scenario.contact.restitution;
+    assert!((e_at(3.0 * dt0) - e).abs() > (e_at(0.25 * dt0) - e).abs());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -291,7 +291,7 @@ fn sets_defaulted_nested_and_indexed_fields() {
     assert_eq!(e.field(), Some("time.skn"));
     assert!(
         e.to_string()
-            .contains("its fields: dt_over_tc, prepare_dt_over_tc, skin"),
+            .contains("its fields: dt_over_tc, dt_over_tosc, prepare_dt_over_tc, skin"),
         "{e}"
     );
 }

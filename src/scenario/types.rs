@@ -261,12 +261,37 @@ pub struct PressureStep {
     pub pressure: f64,
 }
 
+/// The default time step as a fraction of t_osc (`time.dt_over_tosc`),
+/// chosen by the accuracy study (docs/accuracy.md, "The defaults").
+pub const DEFAULT_DT_OVER_TOSC: f64 = 0.0118;
+
+/// The default time step's cap as a fraction of the stability limit of the
+/// lightest pair: the default is never a larger fraction of that limit than
+/// at the most dissipative restitution the study measured (e = 0.1), so for
+/// e < 0.1, where the dashpot's time 1/(2ζω₀) rather than the oscillation
+/// sets the integration error, dt shrinks with the limit.
+pub const DEFAULT_DT_OVER_LIMIT: f64 = 0.0658;
+
+/// The default time step for an oscillation time `tosc` and a stability
+/// limit `dt_limit`: `min(DEFAULT_DT_OVER_TOSC t_osc, DEFAULT_DT_OVER_LIMIT dt_limit)`.
+pub fn default_dt(tosc: f64, dt_limit: f64) -> f64 {
+    (DEFAULT_DT_OVER_TOSC * tosc).min(DEFAULT_DT_OVER_LIMIT * dt_limit)
+}
+
 /// Time step and neighbour list settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimeSpec {
-    /// dt / t_c, where t_c is the binary contact time of two mean grains.
-    pub dt_over_tc: f64,
+    /// dt / t_c, where t_c is the binary contact time of two mean grains
+    /// (shorter than t_osc for a dissipative contact: 0.59 t_osc at
+    /// e = 0.1). At most one of `dt_over_tc` and `dt_over_tosc` may be
+    /// given; with neither, dt is the default [`DEFAULT_DT_OVER_TOSC`] t_osc
+    /// (see [`default_dt`]).
+    pub dt_over_tc: Option<f64>,
+    /// dt / t_osc, where t_osc = π √(m_eff / k_n) is the half period of the
+    /// undamped normal oscillation of two mean grains (m_eff = m̄/2): the
+    /// contact time of an elastic collision, independent of e.
+    pub dt_over_tosc: Option<f64>,
     /// dt / t_c while compressing the loose start (shearing uses
     /// `dt_over_tc`). The compression's end state is re-settled and then
     /// sheared at the shear dt, so a coarser step only costs it accuracy
@@ -284,7 +309,8 @@ pub struct TimeSpec {
 impl Default for TimeSpec {
     fn default() -> Self {
         Self {
-            dt_over_tc: 0.02,
+            dt_over_tc: None,
+            dt_over_tosc: None,
             prepare_dt_over_tc: None,
             skin: 0.2,
             allow_unstable: false,

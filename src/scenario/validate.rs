@@ -16,8 +16,17 @@ pub struct Derived {
     pub d_max: f64,
     /// Binary contact time t_c of two mean grains.
     pub tc: f64,
+    /// Half period π √(m_eff/k_n) of the undamped normal oscillation of two
+    /// mean grains (m_eff = m̄/2): the time unit of `time.dt_over_tosc`.
+    pub tosc: f64,
     /// Time step.
     pub dt: f64,
+    /// dt / t_c.
+    pub dt_over_tc: f64,
+    /// dt / t_osc.
+    pub dt_over_tosc: f64,
+    /// Where dt came from: `time.dt_over_tc`, `time.dt_over_tosc` or `default`.
+    pub dt_source: String,
     /// The compression's time step.
     pub dt_prepare: f64,
     /// The largest stable time step (lightest pair).
@@ -118,22 +127,45 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     .map_err(|m| c.err("contact.restitution", m))?;
 
     let t = &s.time;
-    c.positive("time.dt_over_tc", t.dt_over_tc)?;
     c.positive("time.skin", t.skin)?;
     let mass = |d: f64| g.density * PI * d * d / 4.0;
     let m_mean = mass(g.diameter);
     let tc = params.contact_time(0.5 * m_mean);
-    let dt = t.dt_over_tc * tc;
+    let tosc = PI * (0.5 * m_mean / params.kn).sqrt();
     let dt_limit = params.stability_limit(0.5 * mass(d_min));
+    let (dt, dt_source) = match (t.dt_over_tc, t.dt_over_tosc) {
+        (Some(_), Some(_)) => {
+            return Err(c.err(
+                "time.dt_over_tosc",
+                "give at most one of time.dt_over_tc and time.dt_over_tosc (both set the time step)",
+            ));
+        }
+        (Some(f), None) => {
+            c.positive("time.dt_over_tc", f)?;
+            (f * tc, "time.dt_over_tc")
+        }
+        (None, Some(f)) => {
+            c.positive("time.dt_over_tosc", f)?;
+            (f * tosc, "time.dt_over_tosc")
+        }
+        (None, None) => (default_dt(tosc, dt_limit), "default"),
+    };
     if dt >= dt_limit && !t.allow_unstable {
+        let field = if dt_source == "default" {
+            "time"
+        } else {
+            dt_source
+        };
         return Err(c.err(
-            "time.dt_over_tc",
+            field,
             format!(
-                "dt = {dt:.4e} ({:.4} t_c) is above the stability limit {dt_limit:.4e} ({:.4} t_c) \
-                 of the lightest pair (two grains of diameter {d_min}); lower dt_over_tc or set \
-                 time.allow_unstable: true",
-                t.dt_over_tc,
-                dt_limit / tc
+                "dt = {dt:.4e} ({:.4} t_c, {:.4} t_osc) is above the stability limit {dt_limit:.4e} \
+                 ({:.4} t_c, {:.4} t_osc) of the lightest pair (two grains of diameter {d_min}); \
+                 lower dt_over_tc or dt_over_tosc, or set time.allow_unstable: true",
+                dt / tc,
+                dt / tosc,
+                dt_limit / tc,
+                dt_limit / tosc
             ),
         ));
     }
@@ -326,7 +358,11 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
             d_min,
             d_max,
             tc,
+            tosc,
             dt,
+            dt_over_tc: dt / tc,
+            dt_over_tosc: dt / tosc,
+            dt_source: dt_source.to_string(),
             dt_prepare: dt,
             dt_limit,
             zeta: params.zeta,
@@ -344,7 +380,11 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
         d_min,
         d_max,
         tc,
+        tosc,
         dt,
+        dt_over_tc: dt / tc,
+        dt_over_tosc: dt / tosc,
+        dt_source: dt_source.to_string(),
         dt_prepare,
         dt_limit,
         zeta: params.zeta,
