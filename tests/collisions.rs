@@ -88,9 +88,12 @@ fn restitution_and_contact_time_match_for_every_pair() {
     }
 }
 
-/// At the default dt = t_c/50 the error is first order in dt, from the
-/// contact switching on within a step: measured 3.0 % at e = 0.1, 0.85 % at
-/// e = 0.5, 0.18 % at e = 0.9, and it shrinks about fourfold at t_c/200.
+/// At t_c/50 (the default before 2026-12-18) the error of this one
+/// collision is first order in dt, from the contact switching on within a
+/// step: measured 3.0 % at e = 0.1, 0.85 % at e = 0.5, 0.18 % at e = 0.9,
+/// and it shrinks about fourfold at t_c/200. It depends on the phase of the
+/// onset within a step; the mean over phases is far smaller (`grains study
+/// collision`, docs/accuracy.md: −0.19 % at e = 0.1).
 #[test]
 fn restitution_error_at_default_step_is_small_and_first_order() {
     for (e, tol) in [(0.1, 0.035), (0.5, 0.01), (0.9, 0.01)] {

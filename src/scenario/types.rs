@@ -261,16 +261,23 @@ pub struct PressureStep {
     pub pressure: f64,
 }
 
-/// The default time step as a fraction of t_osc (`time.dt_over_tosc`),
-/// chosen by the accuracy study (docs/accuracy.md, "The defaults").
-pub const DEFAULT_DT_OVER_TOSC: f64 = 0.0118;
+/// The default time step as a fraction of t_osc (`time.dt_over_tosc`):
+/// the largest dt of the accuracy study at which neither study cell (I ≈
+/// 0.09 without buffers at e = 0.1 and 0.9; the buffered low-I cell, two
+/// seeds pooled) shows an observable significantly different from its
+/// finest run (docs/accuracy.md, "The default time step"). It is t_c/19.7
+/// at e = 0.1 (2.5 times the former t_c/50), t_c/28.8 at e = 0.5 and
+/// t_c/32.6 at e = 0.9.
+pub const DEFAULT_DT_OVER_TOSC: f64 = 0.03;
 
 /// The default time step's cap as a fraction of the stability limit of the
 /// lightest pair: the default is never a larger fraction of that limit than
-/// at the most dissipative restitution the study measured (e = 0.1), so for
-/// e < 0.1, where the dashpot's time 1/(2ζω₀) rather than the oscillation
-/// sets the integration error, dt shrinks with the limit.
-pub const DEFAULT_DT_OVER_LIMIT: f64 = 0.0658;
+/// at the most dissipative restitution the study measured (e = 0.1, ±20 %
+/// sizes: limit 0.1794 t_osc, 0.03/0.1794 = 0.1672, rounded up so that the
+/// cap is not active there). For e < 0.1, where the dashpot's time
+/// 1/(2ζω₀) rather than the oscillation sets the integration error, and
+/// for wider size distributions, dt shrinks with the limit.
+pub const DEFAULT_DT_OVER_LIMIT: f64 = 0.168;
 
 /// The default time step for an oscillation time `tosc` and a stability
 /// limit `dt_limit`: `min(DEFAULT_DT_OVER_TOSC t_osc, DEFAULT_DT_OVER_LIMIT dt_limit)`.
