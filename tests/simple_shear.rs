@@ -13,10 +13,13 @@ use grains::store::GrainInit;
 use grains::{GrainsError, LoadedScenario, SimOptions, Simulation};
 
 /// A frictional simple-shear scenario of `count` grains, 16 d wide; the
-/// extra fields go into `simple_shear: (..)`.
+/// extra fields go into `simple_shear: (..)`. At the former default dt =
+/// t_c/50: the frozen-servo tolerance and the resume test's stopping step
+/// (7000, inside the warm-up) are set in steps of that dt.
 fn scenario(count: usize, seed: u64, extra: &str, run: &str) -> LoadedScenario {
     let src = format!(
         "(name: \"ss\", seed: {seed}, grains: (count: {count}), cell: (width: 16.0), \
+         time: (dt_over_tc: 0.02), \
          contact: (friction: 0.4), simple_shear: (inertial_number: 0.1, {extra}), \
          run: ({run}), observables: [])"
     );
