@@ -98,6 +98,15 @@ fi
 if [ -n "${PSS[shear_cell_mpi2]:-}" ]; then
   echo "plain cell, grains 2 threads / LAMMPS 2 MPI ranks: particle-steps $(ratio "${PSS[grains_plain_2]}" "${PSS[shear_cell_mpi2]}")×"
 fi
+# per simulated time at grains' default dt: the bench scenarios keep
+# dt = t_c/50 so that old binaries can run them side by side, but the
+# default is the accuracy study's 0.03 t_osc (docs/accuracy.md); the cost of
+# a step barely depends on dt, so the time ratio scales with the dt ratio
+DT_DEFAULT="$("$GRAINS" check "$REPO/scenarios/bench_plain.ron" 2>/dev/null | grep -o 't_osc = π√(m_eff/k_n)   = [0-9.e+-]*' | awk '{print $NF}' | awk '{ printf "%.6e", 0.03 * $1 }')"
+if [ -n "$DT_DEFAULT" ]; then
+  LDT="$(lammps_dt shear_cell)"
+  echo "plain cell at grains' default dt = 0.03 t_osc = $DT_DEFAULT (LAMMPS $LDT): simulated time, 1 thread $(awk -v a="${PSS[grains_plain_1]}" -v b="${PSS[shear_cell]}" -v g="$DT_DEFAULT" -v l="$LDT" 'BEGIN { printf "%.2f", a / b * g / l }')×, 2 threads $(awk -v a="${PSS[grains_plain_2]}" -v b="${PSS[shear_cell]}" -v g="$DT_DEFAULT" -v l="$LDT" 'BEGIN { printf "%.2f", a / b * g / l }')×"
+fi
 # CPU-time basis (machines here are shared: a run that waited for a core is
 # slowed in wall time; LAMMPS reports its "% CPU use", grains its CPU time)
 g_cpu() { grep '^scenario=' "$OUT/grains_$1_t1.txt" | kv cpu_ns_per_particle_step; }
