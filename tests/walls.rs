@@ -140,8 +140,10 @@ fn warmup_ends_when_the_flow_is_steady() {
     // the former default dt (t_c/50): at the default 0.03 t_osc (since
     // 2026-12-18) this seed's 200-grain cell got no steady verdict within
     // 10 strain units (ke_trans, γ̇ of the centre and u_x of the lowest
-    // quarter still drifting at the cap) — one trajectory of a small cell,
-    // not yet understood; this test is about the detector, so it keeps the
+    // quarter still drifting at the cap). A survey of 18 seeds at each dt
+    // (docs/reproduction.md) found 2 of 18 without a verdict at both dts
+    // and overlapping verdict strains: a realisation in the long tail, not
+    // a dt effect. This test is about the detector, so it keeps the
     // trajectory it was written for
     s.time.dt_over_tc = Some(0.02);
     s.time.dt_over_tosc = None;
