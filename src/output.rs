@@ -17,6 +17,8 @@ use std::path::Path;
 pub struct CsvFile {
     w: Option<BufWriter<File>>,
     len: u64,
+    /// The first write that failed (the run then cannot say `completed`).
+    error: Option<String>,
 }
 
 impl CsvFile {
@@ -27,7 +29,11 @@ impl CsvFile {
         writeln!(w, "{header}")?;
         w.flush()?;
         let len = (comment.len() + header.len() + 2) as u64;
-        Ok(Self { w: Some(w), len })
+        Ok(Self {
+            w: Some(w),
+            len,
+            error: None,
+        })
     }
 
     /// Create the file, or, when `resume` is true, open the existing one
@@ -47,17 +53,27 @@ impl CsvFile {
         Ok(Self {
             w: Some(BufWriter::new(f)),
             len,
+            error: None,
         })
     }
 
-    /// Append one line and flush.
+    /// Append one line and flush; a failure is kept (see [`Self::error`]).
     pub fn line(&mut self, s: &str) {
-        if let Some(w) = self.w.as_mut()
-            && writeln!(w, "{s}").is_ok()
-            && w.flush().is_ok()
-        {
-            self.len += s.len() as u64 + 1;
+        if let Some(w) = self.w.as_mut() {
+            match writeln!(w, "{s}").and_then(|_| w.flush()) {
+                Ok(()) => self.len += s.len() as u64 + 1,
+                Err(e) => {
+                    if self.error.is_none() {
+                        self.error = Some(e.to_string());
+                    }
+                }
+            }
         }
+    }
+
+    /// The first write to this file that failed, if one did.
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
     }
 
     /// Bytes in the file (as written through this handle).
@@ -109,6 +125,7 @@ impl<'de> Deserialize<'de> for CsvFile {
         Ok(Self {
             w: None,
             len: u64::deserialize(d)?,
+            error: None,
         })
     }
 }
@@ -133,6 +150,10 @@ pub fn resume_file(
 /// Write a file through a temporary and a rename.
 pub fn write_atomic(path: &Path, contents: &str) -> std::io::Result<()> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, contents)?;
-    std::fs::rename(&tmp, path)
+    let r = std::fs::write(&tmp, contents).and_then(|_| std::fs::rename(&tmp, path));
+    if r.is_err() {
+        // a full disk leaves no half-written temporary behind
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
 }

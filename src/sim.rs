@@ -103,6 +103,9 @@ pub struct Meta {
     pub shear_steps: u64,
     /// Threads.
     pub threads: usize,
+    /// Outputs that could not be written (the status is then `failed`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub output_errors: Vec<String>,
     /// The automatic thread count's last measurement, when the run probed it.
     pub thread_probe: Option<ThreadChoice>,
     /// Probes of the automatic thread count, and the steps run on one thread
@@ -809,6 +812,7 @@ impl Simulation {
             steps: clock.step,
             shear_steps,
             threads: self.threads,
+            output_errors: Vec::new(),
             thread_probe: self.thread_choice,
             thread_probes: self.thread_probes(),
             wall_seconds: wall,
@@ -1080,21 +1084,81 @@ impl Simulation {
                     e.snapshot(world.resource::<GrainStore>());
                 });
         }
-        if let Some(p) = self.world.get_resource::<Profiles>() {
-            p.write().map_err(|e| GrainsError::Io {
-                message: format!("cannot write profiles: {e}"),
-                path: "profiles.csv".into(),
-            })?;
-        }
+        let lost = out_dir.map_or_else(Vec::new, |d| self.finish_outputs(d));
+        let status = if lost.is_empty() { status } else { "failed" };
         rs.wall_seconds = wall();
         let prep = rs
             .prepare
             .clone()
             .or_else(|| (rs.prep.done > 0).then(|| rs.prep.report()));
         self.world.insert_resource(rs.clone());
-        let meta = self.meta(status, prep, rs.shear_steps, rs.wall_seconds);
-        write_meta(&meta)?;
+        let mut meta = self.meta(status, prep, rs.shear_steps, rs.wall_seconds);
+        meta.output_errors = lost.clone();
+        let written = write_meta(&meta);
+        if !lost.is_empty() {
+            // a run whose measurements did not all reach the disk is not
+            // `completed`, whatever else it did
+            return Err(GrainsError::Io {
+                message: format!(
+                    "the run's outputs were not all written: {}",
+                    lost.join("; ")
+                ),
+                path: out_dir.map(|d| d.display().to_string()).unwrap_or_default(),
+            });
+        }
+        written?;
         Ok(meta)
+    }
+
+    /// Write the observables' final files into `dir` and say what could not
+    /// be written: every failed write of the run (time series, energy
+    /// budget, rheology, Γ̇, profiles) and a run folder that vanished.
+    fn finish_outputs(&mut self, dir: &Path) -> Vec<String> {
+        let mut lost = Vec::new();
+        if !dir.join("scenario.ron").exists() {
+            lost.push(format!(
+                "{}: the run folder (or its scenario.ron) vanished during the run",
+                dir.display()
+            ));
+        }
+        if let Some(e) = self.timeseries().and_then(|t| t.write_error()) {
+            lost.push(format!("timeseries.csv: {e}"));
+        }
+        if let Some(e) = self
+            .world
+            .get_resource::<crate::observe::energy::EnergyBudget>()
+            .and_then(|b| b.write_error())
+        {
+            lost.push(format!("energy.csv: {e}"));
+        }
+        if let Some(p) = self.world.get_resource::<Profiles>()
+            && let Err(e) = p.write()
+        {
+            lost.push(format!("profiles.csv: {e}"));
+        }
+        if let Some(mut r) = self
+            .world
+            .get_resource_mut::<crate::observe::rheology::Rheology>()
+        {
+            // like Γ̇'s below: the files are rewritten whole, so a final
+            // write that succeeds repairs an earlier one that failed
+            match r.write() {
+                Ok(()) => r.write_error = None,
+                Err(e) => lost.push(format!("rheology outputs: {e}")),
+            }
+            r.final_written = true;
+        }
+        if let Some(mut g) = self
+            .world
+            .get_resource_mut::<crate::observe::gammadot::ShearRateField>()
+        {
+            match g.write() {
+                Ok(()) => g.write_error = None,
+                Err(e) => lost.push(format!("Γ̇ outputs: {e}")),
+            }
+            g.final_written = true;
+        }
+        lost
     }
 
     /// The checkpoint of the current state: every registered value, behind

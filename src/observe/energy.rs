@@ -118,6 +118,14 @@ pub struct EnergyBudget {
 }
 
 impl EnergyBudget {
+    /// The first failed write of its CSV file, if one failed.
+    pub fn write_error(&self) -> Option<String> {
+        self.file
+            .as_ref()
+            .and_then(|f| f.error())
+            .map(str::to_string)
+    }
+
     /// The closure error since shearing started (or since the start of the
     /// run), at the last sampled row: the kinetic energy is only evaluated at
     /// rows, so the row is the last consistent snapshot.

@@ -386,6 +386,13 @@ pub struct ShearRateField {
     row_n: Vec<u32>,
     #[serde(skip)]
     path: Option<PathBuf>,
+    /// The last write of the outputs that failed (the run then does not
+    /// report `completed`).
+    #[serde(skip)]
+    pub write_error: Option<String>,
+    /// Set once the run wrote the final outputs, so that `Drop` does not.
+    #[serde(skip)]
+    pub final_written: bool,
 }
 
 impl ShearRateField {
@@ -406,6 +413,8 @@ impl ShearRateField {
             row_sum: Vec::new(),
             row_n: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
+            write_error: None,
+            final_written: false,
         }
     }
 
@@ -731,7 +740,9 @@ impl ShearRateField {
 impl Drop for ShearRateField {
     /// The final outputs (the simulation has no end-of-run hook for observables).
     fn drop(&mut self) {
-        if let Err(e) = self.write() {
+        if !self.final_written
+            && let Err(e) = self.write()
+        {
             eprintln!("grains: cannot write the Γ̇ outputs: {e}");
         }
     }
@@ -776,6 +787,7 @@ pub fn shear_rate_field_system(
     if g.times.len() as u64 % g.spec.write_every == 0 {
         if let Err(e) = g.write() {
             eprintln!("grains: cannot write the Γ̇ outputs: {e}");
+            g.write_error = Some(e);
         }
     }
 }

@@ -195,6 +195,13 @@ pub struct Rheology {
     extra_force: Vec<DVec2>,
     #[serde(skip)]
     path: Option<PathBuf>,
+    /// The last write of the outputs that failed (the run then does not
+    /// report `completed`).
+    #[serde(skip)]
+    pub write_error: Option<String>,
+    /// Set once the run wrote the final outputs, so that `Drop` does not.
+    #[serde(skip)]
+    pub final_written: bool,
 }
 
 /// Profiles and scalars with their error bars.
@@ -268,6 +275,8 @@ impl Rheology {
             buffer: None,
             extra_force: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
+            write_error: None,
+            final_written: false,
         }
     }
 
@@ -799,7 +808,9 @@ impl Rheology {
 impl Drop for Rheology {
     /// The final outputs (the simulation has no end-of-run hook for observables).
     fn drop(&mut self) {
-        if let Err(e) = self.write() {
+        if !self.final_written
+            && let Err(e) = self.write()
+        {
             eprintln!("grains: cannot write the rheology outputs: {e}");
         }
     }
@@ -831,6 +842,7 @@ pub fn rheology_system(
     if r.blocks.total_n % r.spec.write_every == 0 {
         if let Err(e) = r.write() {
             eprintln!("grains: cannot write the rheology outputs: {e}");
+            r.write_error = Some(e);
         }
     }
 }

@@ -56,6 +56,14 @@ const UNITS: &str =
     "# units: d, d*sqrt(rho/P), -, -, d, P, P, P, P, P, P*d^2, P*d^2, contacts/grain, -";
 
 impl TimeSeries {
+    /// The first failed write of its CSV file, if one failed.
+    pub fn write_error(&self) -> Option<String> {
+        self.file
+            .as_ref()
+            .and_then(|f| f.error())
+            .map(str::to_string)
+    }
+
     /// A time series sampled every `every` steps, written to `timeseries.csv` in `dir`.
     pub fn new(every: u64, dir: Option<&std::path::Path>) -> std::io::Result<Self> {
         Self::open(every, dir, false)
