@@ -1051,3 +1051,24 @@ fn non_utf8_files_are_bad_input_with_their_position() {
     assert!(e.to_string().contains(":1:17"), "{e}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Positive numbers below f64's normal range are refused where a finite
+/// positive number is needed (`walls.pressure: 1e-320` used to run 301
+/// steps to a strain of 2.45e97 and report `completed`).
+#[test]
+fn subnormal_numbers_are_refused_with_their_position() {
+    for (src, field, key) in [
+        ("(walls: (pressure: 1e-320))", "walls.pressure", "pressure"),
+        (
+            "(contact: (stiffness: 4e-310))",
+            "contact.stiffness",
+            "stiffness",
+        ),
+        ("(grains: (density: 1e-315))", "grains.density", "density"),
+    ] {
+        let m = assert_invalid(src, field, key);
+        assert!(m.contains("smallest normal"), "{m}");
+    }
+    // zero stays a valid non-negative value, and normal tiny numbers pass
+    assert!(LoadedScenario::from_str("(walls: (speed: 0.0))", ORIGIN).is_ok());
+}

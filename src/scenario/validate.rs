@@ -56,18 +56,34 @@ impl Ctx<'_> {
         }
     }
     fn positive(&self, field: &str, v: f64) -> Result<(), GrainsError> {
-        if v.is_finite() && v > 0.0 {
+        if v.is_finite() && v > 0.0 && v.is_normal() {
             Ok(())
+        } else if v.is_finite() && v > 0.0 {
+            Err(self.subnormal(field, v))
         } else {
             Err(self.err(field, format!("must be a finite number > 0, got {v}")))
         }
     }
     fn non_negative(&self, field: &str, v: f64) -> Result<(), GrainsError> {
-        if v.is_finite() && v >= 0.0 {
+        if v.is_finite() && (v == 0.0 || (v > 0.0 && v.is_normal())) {
             Ok(())
+        } else if v.is_finite() && v > 0.0 {
+            Err(self.subnormal(field, v))
         } else {
             Err(self.err(field, format!("must be a finite number >= 0, got {v}")))
         }
+    }
+    /// A positive number below f64's normal range (< 2.2e-308): every
+    /// product or quotient with it loses its precision or overflows.
+    fn subnormal(&self, field: &str, v: f64) -> GrainsError {
+        self.err(
+            field,
+            format!(
+                "{v:e} is below the smallest normal f64 ({:e}): arithmetic with it loses \
+                 precision and its inverse overflows; give 0 or a normal number",
+                f64::MIN_POSITIVE
+            ),
+        )
     }
 }
 
