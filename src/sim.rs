@@ -584,7 +584,8 @@ impl Simulation {
                     let pool = if spare { &probe.spare } else { &self.pool };
                     let start = Instant::now();
                     let done = run_steps(&mut self.world, &mut self.schedule, pool, steps);
-                    if let Some(choice) = probe.book(turn, done, start) {
+                    let nanos = start.elapsed().as_nanos() as f64;
+                    if let Some(choice) = probe.book(turn, done, nanos) {
                         probe.swap_to(&mut self.pool, choice.threads);
                         self.threads = choice.threads;
                         self.thread_choice = Some(choice);

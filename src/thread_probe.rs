@@ -13,7 +13,6 @@
 //! result.
 
 use serde::Serialize;
-use std::time::Instant;
 
 /// Steps in each timed chunk (about 20 ms for 2000 grains on one core: long
 /// against a pool hand-off and a timer read, short against the run).
@@ -113,11 +112,11 @@ impl ThreadProbe {
         self.steps_on[usize::from(self.spare_is_single)] += steps;
     }
 
-    /// Book `steps` steps that took from `start` until now on pool `turn`;
+    /// Book `steps` steps that took `nanos` wall nanoseconds on pool `turn`;
     /// returns the choice once both pools have run their chunks (the caller
     /// then makes the chosen pool the active one, see [`Self::swap_to`]).
-    pub fn book(&mut self, turn: usize, steps: u64, start: Instant) -> Option<ThreadChoice> {
-        self.nanos[turn] += start.elapsed().as_nanos() as f64;
+    pub fn book(&mut self, turn: usize, steps: u64, nanos: f64) -> Option<ThreadChoice> {
+        self.nanos[turn] += nanos;
         self.steps[turn] += steps;
         self.steps_on[turn] += steps;
         self.in_chunk += steps;
@@ -155,5 +154,68 @@ impl ThreadProbe {
             std::mem::swap(active, &mut self.spare);
             self.spare_is_single = !self.spare_is_single;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Run the probe on synthetic timings: `ns[turn]` per step.
+    fn probe_with(ns: [f64; 2]) -> (ThreadProbe, ThreadChoice, u64) {
+        let mut p = ThreadProbe::new(2).unwrap();
+        let mut steps = 0;
+        loop {
+            let Slot::Timed { turn, steps: k, .. } = p.next(1000) else {
+                panic!("untimed before the choice");
+            };
+            steps += k;
+            if let Some(c) = p.book(turn, k, ns[turn] * k as f64) {
+                return (p, c, steps);
+            }
+        }
+    }
+
+    #[test]
+    fn the_faster_pool_wins_beyond_the_margin() {
+        // all cores 10 % faster: they keep the run
+        let (_, c, steps) = probe_with([100.0, 90.0]);
+        assert_eq!(c.threads, 2);
+        assert_eq!(steps, 2 * PROBE_CHUNKS as u64 * PROBE_CHUNK_STEPS);
+        assert!(
+            (c.ns_per_step_one - 100.0).abs() < 1e-9 && (c.ns_per_step_all - 90.0).abs() < 1e-9
+        );
+        // 3 % faster is within the margin: one thread leaves the core free
+        assert_eq!(probe_with([100.0, 97.0]).1.threads, 1);
+        // slower all-core pool
+        assert_eq!(probe_with([100.0, 130.0]).1.threads, 1);
+    }
+
+    #[test]
+    fn after_a_choice_the_run_goes_untimed_then_probes_again() {
+        let (mut p, c, _) = probe_with([100.0, 90.0]);
+        let mut active = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        p.swap_to(&mut active, c.threads);
+        // all cores chosen, already active: the spare is still the single thread
+        assert!(p.spare_is_single);
+        assert_eq!(active.current_num_threads(), 2);
+        let mut left = REPROBE_STEPS;
+        while left > 0 {
+            let Slot::Untimed(k) = p.next(left) else {
+                panic!("timed inside the pause");
+            };
+            p.book_untimed(k);
+            left -= k;
+        }
+        assert!(matches!(p.next(10), Slot::Timed { turn: 0, .. }));
+        // choosing one thread swaps the pools
+        p.swap_to(&mut active, 1);
+        assert!(!p.spare_is_single);
+        assert_eq!(active.current_num_threads(), 1);
+        assert_eq!(p.spare.current_num_threads(), 2);
+        assert_eq!(p.probes, 1);
     }
 }
