@@ -178,8 +178,7 @@ fn strain_value(s: &str) -> Result<f64, String> {
 
 /// `Some(what meta.json says)` when the run folder holds a completed run.
 fn completed_run(dir: &std::path::Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join("meta.json")).ok()?;
-    let meta: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let meta = crate::output::read_meta(dir)?;
     (meta.get("status")?.as_str()? == "completed").then(|| {
         format!(
             "meta.json: status completed after {} steps, strain {:.4}",

@@ -130,6 +130,12 @@ impl<'de> Deserialize<'de> for CsvFile {
     }
 }
 
+/// A run folder's `meta.json` as JSON, if it is there and parses.
+pub fn read_meta(dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("meta.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
 /// Carry the open file of a freshly built observable over a value restored
 /// from a checkpoint: the live file is cut back to the restored length.
 /// `name` names the file in the error.

@@ -24,12 +24,6 @@ pub struct RunOutcome {
     pub particle_steps: f64,
 }
 
-fn meta(dir: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(dir.join("meta.json"))
-        .ok()
-        .and_then(|m| serde_json::from_str::<serde_json::Value>(&m).ok())
-}
-
 /// The sweep of a figure's runs.
 pub fn sweep_of(name: &str, runs: &[PlannedRun]) -> Result<Sweep, GrainsError> {
     let points = runs
@@ -67,7 +61,7 @@ pub fn run_all(
     runs.iter()
         .map(|r| {
             let dir = root.join(&r.folder);
-            let m = meta(&dir);
+            let m = crate::output::read_meta(&dir);
             let status = m
                 .as_ref()
                 .and_then(|m| m["status"].as_str().map(String::from))

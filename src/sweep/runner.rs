@@ -152,14 +152,13 @@ impl fmt::Display for SweepEvent {
 /// `missing` (no run), `stale` (a run of another scenario), or the status of
 /// an unfinished run (`running`, `interrupted`, `failed`).
 pub fn point_state(dir: &Path, point: &SweepPoint) -> String {
-    let Ok(meta) = std::fs::read_to_string(dir.join("meta.json")) else {
+    if !dir.join("meta.json").exists() {
         return "missing".into();
-    };
+    }
     if !same_scenario(dir, point) {
         return "stale".into();
     }
-    serde_json::from_str::<serde_json::Value>(&meta)
-        .ok()
+    crate::output::read_meta(dir)
         .and_then(|m| m.get("status").and_then(|s| s.as_str()).map(String::from))
         .unwrap_or_else(|| "missing".into())
 }
