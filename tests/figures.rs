@@ -29,6 +29,7 @@ fn opts() -> FigureOptions {
         log: std::sync::Arc::new(|m| eprintln!("figure: {m}")),
         // the runs that share a packing compress it once (the same bytes)
         packing_cache: Some(tree().join("packing_cache")),
+        stop: None,
     }
 }
 
@@ -361,4 +362,57 @@ fn bad_point_sets_name_the_field_and_position() {
     let e = make(FigureName::Fig2, &o2).unwrap_err();
     assert_eq!(e.field(), Some("--calibration"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `grains figure` stopped by a signal: the run in progress writes its
+/// checkpoint and ends `interrupted`, the command exits 128 + the signal
+/// (143 for SIGTERM, 130 for SIGINT) and says how to go on; run again, it
+/// resumes that run from its checkpoint instead of starting it over.
+#[test]
+fn a_signal_stops_a_figure_resumably() {
+    use std::process::{Command, Stdio};
+    let out = tree().join("signalled");
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_grains"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["figure", "fig4", "--quick", "--no-cache", "--out"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let meta = out.join("fig4/runs/hard/meta.json");
+    let wait_running = |c: &mut std::process::Child| loop {
+        assert!(c.try_wait().unwrap().is_none(), "the figure ended first");
+        let m = std::fs::read_to_string(&meta).unwrap_or_default();
+        if m.contains("\"status\": \"running\"") {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let stop = |c: std::process::Child, sig: &str| {
+        let k = Command::new("kill")
+            .args([sig, &c.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(k.success());
+        c.wait_with_output().unwrap()
+    };
+    let mut c = spawn();
+    wait_running(&mut c);
+    let o = stop(c, "-TERM");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(143), "{err}");
+    assert!(err.contains("resumable"), "{err}");
+    let m = std::fs::read_to_string(&meta).unwrap();
+    assert!(m.contains("\"status\": \"interrupted\""), "{m}");
+    assert!(out.join("fig4/runs/hard/checkpoint.bin").exists());
+
+    let mut c = spawn();
+    wait_running(&mut c);
+    let o = stop(c, "-INT");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("resume hard from its checkpoint"), "{err}");
 }

@@ -167,6 +167,9 @@ pub struct FigureOptions {
     pub log: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
     /// The packing cache's folder (`None`: no cache), see [`crate::cache`].
     pub packing_cache: Option<PathBuf>,
+    /// Set to stop: the runs in progress write their checkpoint and end
+    /// `interrupted`, no new run starts (`None`: run to the end).
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// The point sets' folder: `plans` when given, else `./scenarios/figures`
@@ -196,6 +199,7 @@ impl FigureOptions {
             plans: resolve_plans(a.plans.as_deref()),
             log: std::sync::Arc::new(|m| eprintln!("grains figure: {m}")),
             packing_cache: crate::cache::dir_for(a.no_cache),
+            stop: None,
         }
     }
 }
@@ -332,6 +336,7 @@ pub(crate) fn run_plan(
         opts.jobs,
         opts.log.clone(),
         opts.packing_cache.clone(),
+        opts.stop.clone(),
     )?;
     Ok((runs, out))
 }
@@ -489,7 +494,7 @@ pub fn make(name: FigureName, opts: &FigureOptions) -> Result<FigureOutput, Grai
 
 /// Run `grains figure`.
 pub fn command(a: FigureArgs) -> Result<(), GrainsError> {
-    let opts = FigureOptions::from_args(&a);
+    let mut opts = FigureOptions::from_args(&a);
     if opts.plans.starts_with(plan::BUILTIN_PREFIX) && !a.dry_run {
         (opts.log)(
             "no ./scenarios/figures here: using the point sets built into this binary (--plans DIR to use others)",
@@ -501,10 +506,28 @@ pub fn command(a: FigureArgs) -> Result<(), GrainsError> {
         print!("{}", dry_run::render(&opts, &plan, &probe));
         return Ok(());
     }
+    // Ctrl-C, SIGTERM and SIGHUP: the runs in progress stop at their next
+    // chunk with a checkpoint (status `interrupted`), no new run starts,
+    // and the exit status is 128 + the signal
+    let signals = crate::signals::StopSignals::install();
+    opts.stop = Some(signals.stop.clone());
+    let interrupted = |signal: i32| GrainsError::Interrupted {
+        signal,
+        message: format!(
+            "the figure's unfinished runs are resumable: run `grains figure {}` again with the same options",
+            format!("{:?}", a.name).to_lowercase()
+        ),
+    };
     for name in a.name.figures() {
         // with `all`, a figure made earlier as a dependency is made again
         // from its completed runs (nothing reruns), so every one is drawn
-        let out = make(name, &opts)?;
+        let out = match make(name, &opts) {
+            Ok(o) => o,
+            Err(e) => return Err(signals.caught().map(interrupted).unwrap_or(e)),
+        };
+        if let Some(signal) = signals.caught() {
+            return Err(interrupted(signal));
+        }
         println!("{}", out.png.display());
         for (n, v, e, note) in &out.numbers.rows {
             println!("{n} = {v:.6e} ± {e:.2e}  {note}");

@@ -48,6 +48,7 @@ pub fn run_all(
     jobs: usize,
     log: Arc<dyn Fn(&str) + Send + Sync>,
     packing_cache: Option<PathBuf>,
+    stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 ) -> Result<Vec<RunOutcome>, GrainsError> {
     let sweep = sweep_of(name, runs)?;
     let l = log.clone();
@@ -55,6 +56,7 @@ pub fn run_all(
         jobs: jobs.max(1),
         on_event: Some(Arc::new(move |e: &SweepEvent| l(&e.to_string()))),
         packing_cache,
+        stop,
         ..Default::default()
     };
     crate::sweep::run(&sweep, root, &opts)?;
