@@ -5,16 +5,25 @@
 //! with the linear form μ_c + b I and with μ_c + (μ_2 − μ_c)/(1 + I_0/I),
 //! both with parameter errors.
 //!
-//! The μ_c used downstream (`mu_c_frictional`, `mu_c_frictionless`) is that
-//! of the μ_2 form when it has at least 4 points, finite errors, an I_0
-//! inside its search range and a lower χ²/dof than the line; else the
-//! linear intercept.
+//! Each series' μ_c (`mu_c_KIND`) is that of the μ_2 form when it has at
+//! least 4 points, finite errors, an I_0 inside its search range and a
+//! lower χ²/dof than the line; else the linear intercept.
 //!
 //! Runs of a simple-shear scenario (a Lees–Edwards box, no walls, see
 //! `crate::simple_shear`) give whole-box points from their
 //! `simple_shear.json`; they form their own series (`frictional_le`,
-//! `frictionless_le`), fitted alike, written to
-//! `calibration_simple_shear.csv`, and do not enter the walled μ_c.
+//! `frictionless_le`), fitted alike and written to
+//! `calibration_simple_shear.csv`; the walled cells form `frictional_walled`
+//! and `frictionless_walled` (`calibration.csv`).
+//!
+//! The μ_c used downstream (`mu_c_frictional`, `mu_c_frictionless`) is the
+//! Lees–Edwards series' when it has one, else the walled one's: the paper's
+//! μ_c is that of homogeneous simple shear, and the walled cell is not
+//! homogeneous at low I — its walls fluidise the bulk, which then creeps
+//! at τ/P below the local μ_c (measured 2026-12-18: the walled μ(I) lies
+//! 0.02 under the Lees–Edwards one at I = 0.02, on it from I = 0.05; and
+//! the ℓ(Y_b) of the `ell` figure diverges at μ_b = 0.269 ± 0.008, the
+//! Lees–Edwards μ_c, not the walled 0.248; docs/reproduction.md).
 
 use super::data::{Numbers, RunData, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
@@ -241,8 +250,27 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                     source = "mu_2 form";
                 }
             }
-            numbers.put(&format!("mu_c_{kind}"), mu_c, mu_c_err, source);
+            let series = if le {
+                kind.to_string()
+            } else {
+                format!("{kind}_walled")
+            };
+            numbers.put(&format!("mu_c_{series}"), mu_c, mu_c_err, source);
             numbers.put(&format!("points_{kind}"), set.len() as f64, 0.0, "");
+        }
+        // downstream: the Lees–Edwards series' μ_c where there is one
+        for kind in ["frictional", "frictionless"] {
+            let le = numbers
+                .get(&format!("mu_c_{kind}_le"))
+                .filter(|v| v.v.is_finite());
+            let (v, note) = match le {
+                Some(v) => (v, "the Lees-Edwards series' (homogeneous simple shear)"),
+                None => match numbers.get(&format!("mu_c_{kind}_walled")) {
+                    Some(v) => (v, "the walled series' (no Lees-Edwards points)"),
+                    None => continue,
+                },
+            };
+            numbers.put(&format!("mu_c_{kind}"), v.v, v.e, note);
         }
         let csv = dir.join("calibration.csv");
         write_columns(

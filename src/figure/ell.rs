@@ -13,7 +13,10 @@
 //! * the calibrated χ(κ) = ν κ + ν₂ κ|κ| through χ⁻¹(1 − |Y|) = d²/ℓ², with
 //!   at least 4 points; it is the one used downstream (`nu_used`,
 //!   `nu2_used`) when ν₂ differs from 0 by more than twice its error,
-//!   else the linear χ.
+//!   else the linear χ;
+//! * with μ_c left free, the μ_b = τ/P at which ℓ diverges and the ν that
+//!   goes with it ([`fit_ell_divergence`]: `mu_c_from_ell`,
+//!   `nu_free_mu_c`), a check of the calibrated μ_c.
 
 use super::data::{Numbers, RunData, Val, homogeneous_half_width, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
@@ -22,7 +25,7 @@ use crate::error::GrainsError;
 use crate::observe::fits::POOR_CHI2_DOF;
 use crate::observe::rheology::buffer_geometry;
 use crate::theory::NonLocal;
-use crate::theory::fit::{fit_chi, linear_lsq};
+use crate::theory::fit::{fit_chi, fit_ell_divergence, linear_lsq};
 
 /// Distance from the walls' grain centre lines left out of the analysis.
 pub const MARGIN: f64 = 2.0;
@@ -56,6 +59,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
     super::per_seed(opts, FigureName::Ell, |dir, runs, outcomes| {
         let mut numbers = Numbers::default();
         let mut pts = Vec::new();
+        let mut mu_pts = Vec::new();
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 10];
         let mut poor = 0;
         for (r, o) in runs.iter().zip(&outcomes) {
@@ -113,6 +117,10 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             if y_b.v.abs() < 1.0 && ell.is_finite() && ell_e.is_finite() {
                 pts.push((y_b.v, ell, ell_e));
             }
+            if ell.is_finite() && ell_e.is_finite() {
+                let mu_c = cal.mu_c(r.loaded.scenario.contact.friction);
+                mu_pts.push((y_b.v.abs() * mu_c, ell, ell_e));
+            }
         }
         let fp: Vec<(f64, f64, Option<f64>)> =
             pts.iter().map(|&(y, l, e)| (y, l, Some(e))).collect();
@@ -159,6 +167,21 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 f.error(1),
                 "ell ~ (1 - Y_b)^exponent (paper: -1/2)",
             );
+        }
+        if let Some(f) = fit_ell_divergence(&mu_pts) {
+            numbers.put(
+                "mu_c_from_ell",
+                f.mu_c,
+                f.mu_c_err,
+                "mu_b = tau/P at which ell diverges (d^2/ell^2 linear in mu_b, mu_c free)",
+            );
+            numbers.put(
+                "nu_free_mu_c",
+                f.nu,
+                f.nu_err,
+                "nu of the same fit (no calibrated mu_c)",
+            );
+            numbers.put("divergence_chi2_dof", f.chi2_dof, 0.0, "");
         }
         numbers.put(
             "poor_ell_fits",

@@ -357,6 +357,56 @@ pub fn fit_chi(points: &[(f64, f64, Option<f64>)], quadratic: bool) -> Option<Ch
     })
 }
 
+/// ℓ's divergence at yield with μ_c left free: near yield the linear χ
+/// gives d²/ℓ² = (1 − μ_b/μ_c)/ν = 1/ν − μ_b/(ν μ_c), a straight line in
+/// the bulk friction μ_b = τ/P, which crosses zero at μ_b = μ_c. Fitted to
+/// (μ_b, ℓ/d, σ_ℓ) points, weighted by σ(ℓ⁻²) = 2σ_ℓ/ℓ³, it measures the μ_c
+/// at which ℓ diverges and ν without a calibrated μ_c — a check of the
+/// calibration rather than a replacement of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DivergenceFit {
+    /// The μ_b at which d²/ℓ² extrapolates to 0.
+    pub mu_c: f64,
+    /// Its standard error (from the fit's covariance).
+    pub mu_c_err: f64,
+    /// ν = 1/(the intercept of d²/ℓ² at μ_b = 0).
+    pub nu: f64,
+    /// Its standard error.
+    pub nu_err: f64,
+    /// χ² per degree of freedom.
+    pub chi2_dof: f64,
+}
+
+/// Fit [`DivergenceFit`] to (μ_b, ℓ, σ_ℓ) points (at least 3 with finite
+/// ℓ, σ_ℓ > 0, and two distinct μ_b); None otherwise or when ℓ⁻² does not
+/// fall with μ_b.
+pub fn fit_ell_divergence(pts: &[(f64, f64, f64)]) -> Option<DivergenceFit> {
+    let rows: Vec<(Vec<f64>, f64, Option<f64>)> = pts
+        .iter()
+        .filter(|p| p.0.is_finite() && p.1.is_finite() && p.1 > 0.0 && p.2 > 0.0)
+        .map(|&(mu, l, e)| (vec![1.0, mu], l.powi(-2), Some(2.0 * e / l.powi(3))))
+        .collect();
+    if rows.len() < 3 {
+        return None;
+    }
+    let f = linear_lsq(&rows)?;
+    let (a, b) = (f.params[0], f.params[1]);
+    if !(b < 0.0 && a > 0.0) {
+        return None;
+    }
+    let (vaa, vab, vbb) = (f.cov[0], f.cov[1], f.cov[3]);
+    // μ_c = −a/b: ∂/∂a = −1/b, ∂/∂b = a/b²
+    let (ga, gb) = (-1.0 / b, a / (b * b));
+    let var_mu = ga * ga * vaa + 2.0 * ga * gb * vab + gb * gb * vbb;
+    Some(DivergenceFit {
+        mu_c: -a / b,
+        mu_c_err: var_mu.max(0.0).sqrt(),
+        nu: 1.0 / a,
+        nu_err: vaa.max(0.0).sqrt() / (a * a),
+        chi2_dof: f.chi2_dof,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -461,5 +511,29 @@ mod tests {
             .collect();
         assert!((fit_chi(&pl, false).unwrap().chi.nu - 8.0).abs() < 1e-9);
         assert!(fit_chi(&[(1.5, 2.0, None)], false).is_none());
+    }
+
+    #[test]
+    fn ell_divergence_recovers_mu_c_and_nu() {
+        // ℓ = √(ν μ_c/(μ_c − μ)) for μ_c = 0.27, ν = 5, with 2 % errors
+        let (mu_c, nu): (f64, f64) = (0.27, 5.0);
+        let pts: Vec<(f64, f64, f64)> = [0.215, 0.225, 0.235, 0.245, 0.255]
+            .iter()
+            .map(|&m| {
+                let l = (nu * mu_c / (mu_c - m)).sqrt();
+                (m, l, 0.02 * l)
+            })
+            .collect();
+        let f = fit_ell_divergence(&pts).unwrap();
+        assert!((f.mu_c - mu_c).abs() < 1e-9, "{f:?}");
+        assert!((f.nu - nu).abs() < 1e-8, "{f:?}");
+        assert!(f.mu_c_err > 0.0 && f.nu_err > 0.0);
+        // the error of μ_c grows with the points' errors
+        let noisy: Vec<_> = pts.iter().map(|&(m, l, e)| (m, l, 5.0 * e)).collect();
+        assert!(fit_ell_divergence(&noisy).unwrap().mu_c_err > 4.0 * f.mu_c_err);
+        // ℓ growing away from yield has no divergence to fit
+        let wrong: Vec<_> = pts.iter().map(|&(m, l, e)| (0.5 - m, l, e)).collect();
+        assert!(fit_ell_divergence(&wrong).is_none());
+        assert!(fit_ell_divergence(&pts[..2]).is_none());
     }
 }
