@@ -174,42 +174,48 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                     _ => None,
                 })
         };
-        let mut series: BTreeMap<i64, BTreeMap<i64, f64>> = BTreeMap::new();
-        for (k, m) in &mr {
-            if let (Some(g), Some(a)) = (runs[*k].def.tags.get("a"), amp_of(*k)) {
-                series
-                    .entry(*g as i64)
-                    .or_default()
-                    .insert(a, (m.gammadot_m.v / m.a.gammadot_b).abs());
+        // the spread of |γ̇_m|/scale over the series of panel `tag`
+        let spread_of = |tag: &str, scale: &dyn Fn(&MrRun) -> f64| {
+            let mut series: BTreeMap<i64, BTreeMap<i64, f64>> = BTreeMap::new();
+            for (k, m) in &mr {
+                if let (Some(g), Some(a)) = (runs[*k].def.tags.get(tag), amp_of(*k)) {
+                    series
+                        .entry(*g as i64)
+                        .or_default()
+                        .insert(a, (m.gammadot_m.v / scale(m)).abs());
+                }
             }
-        }
-        let common: Vec<i64> = series
-            .values()
-            .next()
-            .map(|f| {
-                f.keys()
-                    .filter(|a| series.values().all(|s| s.contains_key(a)))
-                    .copied()
-                    .collect()
-            })
-            .unwrap_or_default();
-        let gm: Vec<f64> = series
-            .values()
-            .map(|s| (common.iter().map(|a| s[a].ln()).sum::<f64>() / common.len() as f64).exp())
-            .collect();
-        let spread = if gm.len() >= 2 && !common.is_empty() {
-            gm.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                / gm.iter().copied().fold(f64::INFINITY, f64::min)
-        } else {
-            f64::NAN
+            ratio_spread(&series)
         };
+        let (spread, shared) = spread_of("a", &|m| m.a.gammadot_b);
         numbers.put(
-        "linearity_ratio_spread",
-        spread,
-        0.0,
-        "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
-    );
-        numbers.put("linearity_amplitudes", common.len() as f64, 0.0, "");
+            "linearity_ratio_spread",
+            spread,
+            0.0,
+            "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
+        );
+        numbers.put("linearity_amplitudes", shared as f64, 0.0, "");
+        // collapse: over the cell heights of panel (b), the same spread of
+        // |γ̇_m|/γ̇_b (before) and of |γ̇_m|/γ̇_B (after rescaling by
+        // γ̇_B = γ̇_b e^{−H_b/ℓ(Y_b)}); the collapse holds when after < before
+        let (raw, shared_b) = spread_of("b", &|m| m.a.gammadot_b);
+        let (collapsed, _) = spread_of("b", &|m| {
+            let l = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
+            m.a.gammadot_b * (-m.h_b / l).exp()
+        });
+        numbers.put(
+            "collapse_spread_raw",
+            raw,
+            0.0,
+            "max/min over cell heights of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
+        );
+        numbers.put(
+            "collapse_spread_rescaled",
+            collapsed,
+            0.0,
+            "the same of |gammadot_m/gammadot_B|, gammadot_B = gammadot_b exp(-H_b/ell(Y_b))",
+        );
+        numbers.put("collapse_amplitudes", shared_b as f64, 0.0, "");
         // exponential dependence on 1 − |Y_m|
         let rows: Vec<_> = (0..cols[0].len())
             .filter(|&i| cols[10][i].abs() > 0.0 && cols[4][i].abs() < 1.0 && cols[9][i] > 0.0)
@@ -267,4 +273,50 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             outcomes,
         )
     })
+}
+
+/// The spread max/min, over series, of the geometric mean of each series'
+/// values at the keys (micro-rheometer amplitudes) every series shares, and
+/// the number of shared keys (NaN with fewer than two series or no key).
+fn ratio_spread(series: &BTreeMap<i64, BTreeMap<i64, f64>>) -> (f64, usize) {
+    let common: Vec<i64> = series
+        .values()
+        .next()
+        .map(|f| {
+            f.keys()
+                .filter(|a| series.values().all(|s| s.contains_key(a)))
+                .copied()
+                .collect()
+        })
+        .unwrap_or_default();
+    let gm: Vec<f64> = series
+        .values()
+        .map(|s| (common.iter().map(|a| s[a].ln()).sum::<f64>() / common.len() as f64).exp())
+        .collect();
+    let spread = if gm.len() >= 2 && !common.is_empty() {
+        gm.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            / gm.iter().copied().fold(f64::INFINITY, f64::min)
+    } else {
+        f64::NAN
+    };
+    (spread, common.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ratio_spread_uses_the_shared_amplitudes_only() {
+        let s = |v: &[(i64, f64)]| v.iter().copied().collect::<BTreeMap<i64, f64>>();
+        let mut series = BTreeMap::new();
+        series.insert(0, s(&[(1, 1.0), (2, 4.0), (3, 100.0)]));
+        series.insert(1, s(&[(1, 2.0), (2, 8.0)]));
+        // shared: amplitudes 1 and 2; geometric means 2 and 4
+        let (spread, n) = ratio_spread(&series);
+        assert_eq!(n, 2);
+        assert!((spread - 2.0).abs() < 1e-12, "{spread}");
+        series.remove(&1);
+        assert!(ratio_spread(&series).0.is_nan());
+    }
 }
