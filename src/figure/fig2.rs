@@ -8,12 +8,21 @@
 //!
 //! Also the analytic step solution (supplement): γ̇_m/γ̇_b =
 //! 1/ratio(H_m, H_b, ℓ(Y_b), ℓ(Y_m)) with H_b = (z_b,top − z_b,bottom)/2 − H_m.
+//!
+//! And the same solver started where the stress becomes homogeneous,
+//! |z| = z_h = H − H_g/2 − 3σ (the `ell` figure's fit region), with the
+//! measured I there (`gammadot_m_solver_homogeneous`, dashed): the
+//! linearised relation holds where γ̇ is small and P uniform, which the
+//! Y = 1 crossings, inside the buffer layers, are not. It is a second
+//! prediction with no adjustable parameter, not a replacement of the
+//! paper's protocol; both are reported.
 
-use super::data::{Numbers, RunData, write_columns};
+use super::data::{Numbers, RunData, homogeneous_half_width, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
 use crate::observe::fits::interpolate;
+use crate::observe::rheology::buffer_geometry;
 use crate::scenario::{Forcing, Scenario};
 use crate::theory::NonLocal;
 use crate::theory::micro_rheometer::MicroRheometer;
@@ -219,6 +228,72 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 0.0,
                 "1D solver on the measured Y(z)",
             );
+            // the same from the edges of the homogeneous region
+            let z_h = homogeneous_half_width(
+                d.half_gap(),
+                buffer_geometry(&r.loaded.scenario.forcing),
+                MARGIN,
+            );
+            if z_h > h_m + 1.0 && -z_h > z0 && z_h < z1 {
+                let sh = solve_profile(
+                    &chi,
+                    yf,
+                    pf,
+                    rho,
+                    dd,
+                    (-z_h, z_h),
+                    (i_at(-z_h), i_at(z_h)),
+                    800,
+                    (0.0, 0.0),
+                );
+                numbers.put(
+                    "gammadot_m_solver_homogeneous",
+                    interpolate(&sh.z, &sh.gammadot, 0.0),
+                    0.0,
+                    "1D solver on the measured Y(z), from the measured I at |z| = z_h (homogeneous region)",
+                );
+                numbers.put("z_h", z_h, 0.0, "d: H - H_g/2 - 3 sigma");
+                let (mut s2, mut n) = (0.0, 0.0);
+                for &k in &inside {
+                    let (q, g, e) = (z[k], gd[k], gde[k]);
+                    let t = interpolate(&sh.z, &sh.gammadot, q);
+                    if q.abs() < z_h - 1.0 && g.is_finite() && t.is_finite() && e > 0.0 {
+                        s2 += ((g - t) / e).powi(2);
+                        n += 1.0;
+                    }
+                }
+                numbers.put(
+                    "theory_homogeneous_chi2_per_bin",
+                    s2 / n,
+                    0.0,
+                    "(data - theory from |z| = z_h)^2/err^2, bins with |z| < z_h - 1",
+                );
+                let g_h = 0.5 * (interpolate(z, &gd, -z_h).abs() + interpolate(z, &gd, z_h).abs());
+                if let Some(st) =
+                    MicroRheometer::from_yield(&chi, m.y_b.v, m.y_m.v, m.h_m, z_h - m.h_m)
+                {
+                    numbers.put(
+                        "gammadot_m_step_homogeneous",
+                        m.y_m.v.signum() * g_h / st.ratio(),
+                        0.0,
+                        "analytic step solution with H_b = z_h - H_m and the measured gammadot at |z| = z_h",
+                    );
+                }
+                panels[1].series.push(Series::line(
+                    "theory from the homogeneous region's edges",
+                    sh.z.clone(),
+                    sh.u.iter().map(|v| v / gb).collect(),
+                    Style::Dashed,
+                    2,
+                ));
+                panels[2].series.push(Series::line(
+                    "theory from the homogeneous region's edges",
+                    sh.z.clone(),
+                    sh.gammadot.iter().map(|v| v.abs() / gb).collect(),
+                    Style::Dashed,
+                    2,
+                ));
+            }
             panels[0].series.push(Series::line(
                 "imposed Y(z) used by the theory",
                 sp.z.clone(),
