@@ -179,3 +179,59 @@ pub fn zone_system<K: ZoneProfile>(
         zone.work = work;
     }
 }
+
+use crate::error::GrainsError;
+use crate::plugin::{SimBuilder, SimPlugin};
+use crate::schedule::StepSet;
+use std::marker::PhantomData;
+
+/// Body-force zones of one profile kind `K`.
+pub struct ZonePlugin<K>(PhantomData<K>);
+impl<K> Default for ZonePlugin<K> {
+    fn default() -> Self {
+        Self(PhantomData)
+    }
+}
+impl<K: ZoneProfile> SimPlugin for ZonePlugin<K> {
+    fn name(&self) -> String {
+        let n = std::any::type_name::<K>();
+        format!("zones<{}>", n.rsplit("::").next().unwrap_or(n))
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::BodyForces, zone_system::<K>);
+        b.persist_components::<ZoneForce, With<K>>(&self.name())?;
+        Ok(())
+    }
+}
+
+/// Spawn the zone entities of a scenario.
+pub fn spawn_zones(world: &mut World, s: &crate::scenario::Scenario) {
+    for f in &s.forcing {
+        for z in f.zones() {
+            let base = ZoneForce {
+                name: z.name.clone(),
+                direction: z.direction,
+                amplitude: z.amplitude,
+                scale: z.scale,
+                anchor: z.anchor,
+                offset: z.offset,
+                applied: Default::default(),
+                work: 0.0,
+            };
+            match z.profile {
+                crate::scenario::Profile::Gaussian { sigma } => {
+                    world.spawn((base, GaussianZone { sigma }));
+                }
+                crate::scenario::Profile::Rectangular { width } => {
+                    world.spawn((base, RectangularZone { width }));
+                }
+                crate::scenario::Profile::Uniform => {
+                    world.spawn((base, UniformZone));
+                }
+                crate::scenario::Profile::Linear { length, half_width } => {
+                    world.spawn((base, LinearZone { length, half_width }));
+                }
+            }
+        }
+    }
+}

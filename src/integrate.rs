@@ -265,3 +265,19 @@ pub fn kick_system(mut store: ResMut<GrainStore>, mut clock: ResMut<Clock>) {
     clock.step += 1;
     clock.time += clock.dt;
 }
+
+/// Velocity Verlet (always present).
+pub struct IntegrationPlugin;
+impl crate::plugin::SimPlugin for IntegrationPlugin {
+    fn name(&self) -> String {
+        "integration".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        use crate::schedule::StepSet;
+        b.add_system(StepSet::Drift, drift_system);
+        b.add_system(StepSet::Kick, kick_system);
+        b.persist::<crate::store::GrainStore>("grains")?;
+        b.persist::<crate::clock::Clock>("clock")?;
+        Ok(())
+    }
+}

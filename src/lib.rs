@@ -40,7 +40,9 @@ pub mod walls;
 pub mod watchdog;
 
 pub use error::GrainsError;
-pub use plugin::{ParamError, PluginRegistry, SimBuilder, SimPlugin, parse_params};
+pub use plugin::{
+    ParamError, PluginRegistry, RunEnd, SimBuilder, SimFinish, SimPlugin, parse_params,
+};
 pub use scenario::{LoadedScenario, Scenario};
 pub use sim::{SimOptions, Simulation};
 pub use store::{GrainInit, GrainStore};

@@ -1,6 +1,8 @@
 //! The plugin pattern: a plugin inserts its resources and adds its systems
-//! into the step's sets in one `build`, as bevy's plugins do. The schedule of
-//! a run holds only what its scenario's plugins add. External crates add
+//! into the step's sets in one `build`, as bevy's plugins do, and writes
+//! its final outputs in `finish`, which the run loop calls once whenever a
+//! run ends (completed, stopped by the watchdog, interrupted). The schedule
+//! of a run holds only what its scenario's plugins add. External crates add
 //! plugins through a [`PluginRegistry`] without touching grains' sources
 //! (see `docs/plugins.md` for a walk-through).
 //!
@@ -18,7 +20,11 @@
 //!   dissipation) when [`SimBuilder::energy_budget`] is true, or the closure
 //!   watchdog stops the run;
 //! - errors: [`ParamError`] from a factory and [`SimBuilder::invalid`] from
-//!   `build` are reported with the field's path and file position.
+//!   `build` are reported with the field's path and file position;
+//! - the end of a run: [`SimPlugin::finish`] writes what the plugin writes
+//!   once (files rewritten from accumulators); its error makes the run
+//!   `failed` and is listed in `meta.json`'s `output_errors`. Nothing is
+//!   written from `Drop`.
 
 use crate::checkpoint::{Persisted, check_fn, component_fns, resource_fns};
 use crate::error::GrainsError;
@@ -31,14 +37,46 @@ use bevy_ecs::schedule::ScheduleConfigs;
 use bevy_ecs::system::ScheduleSystem;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-/// A feature of a simulation: its resources and systems.
+/// A feature of a simulation: its resources and systems, and what it does
+/// when the run ends.
 pub trait SimPlugin: Send + Sync {
     /// A short name, shown by `grains check`.
     fn name(&self) -> String;
     /// Insert resources, spawn entities and add systems.
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError>;
+    /// The end of a run (completed, failed or interrupted; an interrupted
+    /// run that is resumed ends again): write the final outputs. Called once
+    /// per ending, in build order, before `meta.json` is written; an error
+    /// (an [`GrainsError::Io`] naming the file) makes the run `failed`.
+    fn finish(&self, f: &mut SimFinish) -> Result<(), GrainsError> {
+        let _ = f;
+        Ok(())
+    }
+}
+
+/// How a run ended, as [`SimPlugin::finish`] sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Every phase ran to its end.
+    Completed,
+    /// The watchdog stopped the run, or the run loop met an error.
+    Failed,
+    /// Stopped by a signal or at a requested step, with a checkpoint.
+    Interrupted,
+}
+
+/// What a plugin's `finish` works on.
+pub struct SimFinish<'a> {
+    /// The world.
+    pub world: &'a mut World,
+    /// The scenario that was run.
+    pub scenario: &'a Scenario,
+    /// The run folder the plugins were built with, if any.
+    pub out_dir: Option<&'a Path>,
+    /// How the run ended.
+    pub end: RunEnd,
 }
 
 /// One system as scheduled, for `grains check`.
@@ -75,6 +113,8 @@ pub struct SimBuilder<'a> {
     /// Index of the plugin in the scenario's `plugins` list (`None` for the
     /// built-in plugins).
     pub(crate) plugin_index: Option<usize>,
+    /// Whether the energy-budget observable was built before this plugin.
+    pub(crate) energy_budget: bool,
 }
 
 impl SimBuilder<'_> {
@@ -109,8 +149,7 @@ impl SimBuilder<'_> {
     /// Whether the run measures the energy budget: a plugin whose forces do
     /// work must then report it in [`crate::observe::energy::PluginEnergy`].
     pub fn energy_budget(&self) -> bool {
-        self.world
-            .contains_resource::<crate::observe::energy::EnergyBudget>()
+        self.energy_budget
     }
 
     /// Add a system to a set. Systems within one set run in the order added

@@ -6,15 +6,18 @@ use crate::broad_phase::NeighborList;
 use crate::checkpoint::{CHECKPOINT_FILE, Checkpoint, Header, Persisted};
 use crate::clock::{Clock, Phase};
 use crate::contact::ContactParams;
-use crate::core_plugins::{Glued, Grain, plugins_for, spawn_walls, spawn_zones};
+use crate::core_plugins::plugins_for;
 use crate::error::GrainsError;
+use crate::forcing::spawn_zones;
 use crate::observe::{Profiles, TimeSeries};
-use crate::plugin::{PluginRegistry, SimBuilder, SimPlugin, SystemInfo};
+use crate::plugin::{PluginRegistry, RunEnd, SimBuilder, SimFinish, SimPlugin, SystemInfo};
 use crate::scenario::LoadedScenario;
 use crate::schedule::{StepSet, step_schedule};
 use crate::store::{FREE, GrainInit, GrainStore};
+use crate::store::{Glued, Grain};
 use crate::thread_probe::{Slot, ThreadChoice, ThreadProbe};
 use crate::walls::{ServoTarget, WallBody};
+use crate::walls::{StrainPlugin, spawn_walls};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -44,6 +47,10 @@ pub struct Simulation {
     pub systems: Vec<SystemInfo>,
     /// The plugins built, in order.
     pub plugins: Vec<String>,
+    /// The plugins themselves, for their [`SimPlugin::finish`].
+    built: Vec<Box<dyn SimPlugin>>,
+    /// The run folder the plugins were built with ([`SimOptions::out_dir`]).
+    out_dir: Option<PathBuf>,
     pool: rayon::ThreadPool,
     /// The scenario.
     pub loaded: LoadedScenario,
@@ -489,6 +496,8 @@ impl Simulation {
         let mut systems = Vec::new();
         let mut names = Vec::new();
         for (k, p) in plugins.iter().enumerate() {
+            let world_has_energy =
+                world.contains_resource::<crate::observe::energy::EnergyBudget>();
             let mut b = SimBuilder {
                 world: &mut world,
                 scenario: s,
@@ -502,6 +511,7 @@ impl Simulation {
                 origin: &loaded.origin,
                 source: &loaded.source,
                 plugin_index: k.checked_sub(n_builtin),
+                energy_budget: world_has_energy,
             };
             p.build(&mut b)?;
             names.push(p.name());
@@ -539,6 +549,8 @@ impl Simulation {
             schedule,
             systems,
             plugins: names,
+            built: plugins,
+            out_dir: opts.out_dir.clone(),
             pool,
             loaded: loaded.clone(),
             threads,
@@ -1069,24 +1081,20 @@ impl Simulation {
                 self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
             }
         }
-        let status = if self.halted().is_some() {
-            "failed"
+        let end = if self.halted().is_some() {
+            RunEnd::Failed
         } else if interrupted {
-            "interrupted"
+            RunEnd::Interrupted
         } else {
-            "completed"
+            RunEnd::Completed
         };
-        if self
-            .world
-            .contains_resource::<crate::observe::energy::EnergyBudget>()
-        {
-            self.world
-                .resource_scope(|world, mut e: Mut<crate::observe::energy::EnergyBudget>| {
-                    e.snapshot(world.resource::<GrainStore>());
-                });
-        }
-        let lost = out_dir.map_or_else(Vec::new, |d| self.finish_outputs(d));
-        let status = if lost.is_empty() { status } else { "failed" };
+        let lost = self.finish(out_dir, end);
+        let status = match end {
+            _ if !lost.is_empty() => "failed",
+            RunEnd::Failed => "failed",
+            RunEnd::Interrupted => "interrupted",
+            RunEnd::Completed => "completed",
+        };
         rs.wall_seconds = wall();
         let prep = rs
             .prepare
@@ -1111,53 +1119,31 @@ impl Simulation {
         Ok(meta)
     }
 
-    /// Write the observables' final files into `dir` and say what could not
-    /// be written: every failed write of the run (time series, energy
-    /// budget, rheology, Γ̇, profiles) and a run folder that vanished.
-    fn finish_outputs(&mut self, dir: &Path) -> Vec<String> {
+    /// The end of a run: every plugin's [`SimPlugin::finish`], in build
+    /// order, and what could not be written (each failed plugin's error,
+    /// and a run folder `out_dir` that vanished). The run loop calls this
+    /// once whenever a run ends; a caller that steps a simulation itself
+    /// calls it when it is done with it.
+    pub fn finish(&mut self, out_dir: Option<&Path>, end: RunEnd) -> Vec<String> {
         let mut lost = Vec::new();
-        if !dir.join("scenario.ron").exists() {
+        if let Some(dir) = out_dir
+            && !dir.join("scenario.ron").exists()
+        {
             lost.push(format!(
                 "{}: the run folder (or its scenario.ron) vanished during the run",
                 dir.display()
             ));
         }
-        if let Some(e) = self.timeseries().and_then(|t| t.write_error()) {
-            lost.push(format!("timeseries.csv: {e}"));
-        }
-        if let Some(e) = self
-            .world
-            .get_resource::<crate::observe::energy::EnergyBudget>()
-            .and_then(|b| b.write_error())
-        {
-            lost.push(format!("energy.csv: {e}"));
-        }
-        if let Some(p) = self.world.get_resource::<Profiles>()
-            && let Err(e) = p.write()
-        {
-            lost.push(format!("profiles.csv: {e}"));
-        }
-        if let Some(mut r) = self
-            .world
-            .get_resource_mut::<crate::observe::rheology::Rheology>()
-        {
-            // like Γ̇'s below: the files are rewritten whole, so a final
-            // write that succeeds repairs an earlier one that failed
-            match r.write() {
-                Ok(()) => r.write_error = None,
-                Err(e) => lost.push(format!("rheology outputs: {e}")),
+        let mut f = SimFinish {
+            world: &mut self.world,
+            scenario: &self.loaded.scenario,
+            out_dir: self.out_dir.as_deref(),
+            end,
+        };
+        for p in &self.built {
+            if let Err(e) = p.finish(&mut f) {
+                lost.push(e.to_string());
             }
-            r.final_written = true;
-        }
-        if let Some(mut g) = self
-            .world
-            .get_resource_mut::<crate::observe::gammadot::ShearRateField>()
-        {
-            match g.write() {
-                Ok(()) => g.write_error = None,
-                Err(e) => lost.push(format!("Γ̇ outputs: {e}")),
-            }
-            g.final_written = true;
         }
         lost
     }
@@ -1545,9 +1531,6 @@ impl Simulation {
     }
 }
 
-/// Shear strain bookkeeping: γ += 2V dt / gap each shearing step.
-struct StrainPlugin;
-
 /// Run up to `n` steps of `schedule` on `pool`, stopping early if the
 /// watchdog trips; returns the steps run.
 fn run_steps(world: &mut World, schedule: &mut Schedule, pool: &rayon::ThreadPool, n: u64) -> u64 {
@@ -1563,34 +1546,4 @@ fn run_steps(world: &mut World, schedule: &mut Schedule, pool: &rayon::ThreadPoo
         }
         n
     })
-}
-
-fn strain_system(mut clock: ResMut<Clock>, walls: Query<&WallBody>) {
-    if clock.phase == Phase::Prepare {
-        return;
-    }
-    let (mut zb, mut zt, mut v) = (0.0, 0.0, 0.0);
-    for w in &walls {
-        if w.bottom {
-            zb = w.z;
-            v -= w.vx;
-        } else {
-            zt = w.z;
-            v += w.vx;
-        }
-    }
-    let gap = zt - zb;
-    if gap > 0.0 {
-        clock.strain += v.abs() * clock.dt / gap;
-    }
-}
-
-impl SimPlugin for StrainPlugin {
-    fn name(&self) -> String {
-        "strain".into()
-    }
-    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        b.add_system(StepSet::Kick, strain_system);
-        Ok(())
-    }
 }

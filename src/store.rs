@@ -233,6 +233,20 @@ impl GrainStore {
     }
 }
 
+/// Marker on wall entities' grains and walls, for queries that need structure.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Grain {
+    /// Stable id (index into `GrainStore::slot_of`).
+    pub id: u32,
+}
+
+/// Marks a grain glued to a wall.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Glued {
+    /// The wall entity it belongs to.
+    pub wall: Entity,
+}
+
 #[cfg(test)]
 mod tests {
     use super::GrainStore;

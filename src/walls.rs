@@ -276,3 +276,175 @@ pub fn wall_stats_system(
         );
     }
 }
+
+use crate::error::GrainsError;
+use crate::plugin::{SimBuilder, SimPlugin};
+use crate::scenario::PressureStep;
+use crate::schedule::StepSet;
+
+/// Rigid walls: the force sums on their grains.
+pub struct WallsPlugin;
+impl SimPlugin for WallsPlugin {
+    fn name(&self) -> String {
+        "walls".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::WallControl, wall_force_system);
+        b.insert_resource(WallStats::default());
+        b.add_system(StepSet::WallControl, wall_stats_system);
+        b.persist_components::<WallBody, ()>("walls")?;
+        b.persist::<WallStats>("wall_stats")?;
+        Ok(())
+    }
+}
+
+/// The pressure servo on the walls the scenario names (`walls.servo`).
+pub struct ServoPlugin;
+impl SimPlugin for ServoPlugin {
+    fn name(&self) -> String {
+        "wall_servo".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let w = &b.scenario.walls;
+        let (wall_mass, n_wall) = {
+            let st = b.world.resource::<crate::store::GrainStore>();
+            let m = |side: usize| {
+                st.wall_slots[side]
+                    .iter()
+                    .map(|&k| st.mass[k as usize])
+                    .sum()
+            };
+            let n = |side: usize| st.wall_slots[side].len() as f64;
+            ([m(0), m(1)], [n(0), n(1)])
+        };
+        let g = &b.scenario.grains;
+        let m_mean = g.mean_mass();
+        let prm = *b.world.resource::<crate::contact::ContactParams>();
+        let per_grain = prm.damp_prefactor * m_mean.sqrt();
+        b.insert_resource(ServoTarget {
+            dashpot_c: w.servo_damping * 2.0 * (prm.kn * m_mean).sqrt() / g.diameter,
+            contact_damping: [n_wall[0] * per_grain, n_wall[1] * per_grain],
+            pressure: w.pressure,
+            mode: ServoMode::Piston,
+            wall_mass,
+            sigma_sum: 0.0,
+            sigma_samples: 0,
+        });
+        if w.servo == crate::scenario::ServoWalls::Both {
+            let mut q = b.world.query::<(Entity, &WallBody)>();
+            let bottom: Vec<Entity> = q
+                .iter(b.world)
+                .filter(|(_, w)| w.bottom)
+                .map(|(e, _)| e)
+                .collect();
+            for e in bottom {
+                b.world.entity_mut(e).insert(Servo);
+            }
+        }
+        b.add_system(StepSet::WallControl, servo_system);
+        b.persist::<ServoTarget>("servo")?;
+        Ok(())
+    }
+}
+
+/// Steps of P_w at given strains.
+pub struct PressureStepsPlugin(pub Vec<PressureStep>);
+
+/// The pending pressure steps, sorted by strain.
+#[derive(Resource, Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct PressureSchedule(pub Vec<PressureStep>);
+
+fn pressure_steps_system(
+    mut sched: ResMut<PressureSchedule>,
+    mut target: ResMut<ServoTarget>,
+    clock: Res<crate::clock::Clock>,
+) {
+    if clock.phase == crate::clock::Phase::Prepare {
+        return;
+    }
+    while let Some(s) = sched.0.first() {
+        if clock.strain >= s.at_strain {
+            target.pressure = s.pressure;
+            sched.0.remove(0);
+        } else {
+            break;
+        }
+    }
+}
+
+impl SimPlugin for PressureStepsPlugin {
+    fn name(&self) -> String {
+        "pressure_steps".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        let mut v = self.0.clone();
+        v.sort_by(|a, c| a.at_strain.total_cmp(&c.at_strain));
+        b.insert_resource(PressureSchedule(v));
+        b.add_system(StepSet::WallControl, pressure_steps_system);
+        b.persist::<PressureSchedule>("pressure_schedule")?;
+        Ok(())
+    }
+}
+
+/// Spawn the wall entities.
+pub fn spawn_walls(world: &mut World, z: [f64; 2]) -> [Entity; 2] {
+    let b = world
+        .spawn(WallBody {
+            bottom: true,
+            z: z[0],
+            x_shift: 0.0,
+            vx: 0.0,
+            vz: 0.0,
+            force: Default::default(),
+            work: 0.0,
+        })
+        .id();
+    let t = world
+        .spawn((
+            WallBody {
+                bottom: false,
+                z: z[1],
+                x_shift: 0.0,
+                vx: 0.0,
+                vz: 0.0,
+                force: Default::default(),
+                work: 0.0,
+            },
+            Servo,
+        ))
+        .id();
+    [b, t]
+}
+
+/// Shear strain bookkeeping: γ += 2V dt / gap each shearing step.
+pub struct StrainPlugin;
+
+fn strain_system(mut clock: ResMut<crate::clock::Clock>, walls: Query<&WallBody>) {
+    if clock.phase == crate::clock::Phase::Prepare {
+        return;
+    }
+    let (mut zb, mut zt, mut v) = (0.0, 0.0, 0.0);
+    for w in &walls {
+        if w.bottom {
+            zb = w.z;
+            v -= w.vx;
+        } else {
+            zt = w.z;
+            v += w.vx;
+        }
+    }
+    let gap = zt - zb;
+    if gap > 0.0 {
+        clock.strain += v.abs() * clock.dt / gap;
+    }
+}
+
+impl SimPlugin for StrainPlugin {
+    fn name(&self) -> String {
+        "strain".into()
+    }
+    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
+        b.add_system(StepSet::Kick, strain_system);
+        Ok(())
+    }
+}

@@ -9,3 +9,16 @@ mod neighbors;
 
 pub use cells::CellGrid;
 pub use neighbors::{NeighborList, OPEN, Pair, PairForce, SLIDING, STICKING, broad_phase_system};
+
+/// Cell list + Verlet list (always present).
+pub struct BroadPhasePlugin;
+impl crate::plugin::SimPlugin for BroadPhasePlugin {
+    fn name(&self) -> String {
+        "broad_phase".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        b.add_system(crate::schedule::StepSet::Broad, broad_phase_system);
+        b.persist::<NeighborList>("neighbor_list")?;
+        Ok(())
+    }
+}

@@ -27,7 +27,7 @@ use crate::contact::StepContactEnergy;
 use crate::error::GrainsError;
 use crate::forcing::ZoneForce;
 use crate::output::CsvFile;
-use crate::plugin::{SimBuilder, SimPlugin};
+use crate::plugin::{SimBuilder, SimFinish, SimPlugin};
 use crate::schedule::StepSet;
 use crate::store::GrainStore;
 use crate::walls::WallBody;
@@ -263,5 +263,23 @@ impl SimPlugin for EnergyBudgetPlugin {
         b.persist_with::<EnergyBudget>("energy_budget", EnergyBudget::restore)?;
         b.add_system(StepSet::Observe, energy_system);
         Ok(())
+    }
+    /// The kinetic energy at the end, so that the reported closure covers
+    /// the whole run; a failed write of `energy.csv`.
+    fn finish(&self, f: &mut SimFinish) -> Result<(), GrainsError> {
+        if !f.world.contains_resource::<EnergyBudget>() {
+            return Ok(());
+        }
+        let e = f.world.resource_scope(|world, mut e: Mut<EnergyBudget>| {
+            e.snapshot(world.resource::<GrainStore>());
+            e.write_error()
+        });
+        match e {
+            Some(e) => Err(GrainsError::Io {
+                message: e,
+                path: "energy.csv".into(),
+            }),
+            None => Ok(()),
+        }
     }
 }

@@ -390,9 +390,6 @@ pub struct ShearRateField {
     /// report `completed`).
     #[serde(skip)]
     pub write_error: Option<String>,
-    /// Set once the run wrote the final outputs, so that `Drop` does not.
-    #[serde(skip)]
-    pub final_written: bool,
 }
 
 impl ShearRateField {
@@ -414,7 +411,6 @@ impl ShearRateField {
             row_n: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
             write_error: None,
-            final_written: false,
         }
     }
 
@@ -737,17 +733,6 @@ impl ShearRateField {
     }
 }
 
-impl Drop for ShearRateField {
-    /// The final outputs (the simulation has no end-of-run hook for observables).
-    fn drop(&mut self) {
-        if !self.final_written
-            && let Err(e) = self.write()
-        {
-            eprintln!("grains: cannot write the Γ̇ outputs: {e}");
-        }
-    }
-}
-
 /// Histogram of the finite values of `xs` in `nb` equal bins over their
 /// range, as a probability density: (bin centres, densities).
 pub fn histogram(xs: &[f64], nb: usize) -> (Vec<f64>, Vec<f64>) {
@@ -788,6 +773,37 @@ pub fn shear_rate_field_system(
         if let Err(e) = g.write() {
             eprintln!("grains: cannot write the Γ̇ outputs: {e}");
             g.write_error = Some(e);
+        }
+    }
+}
+
+/// The local shear-rate field Γ̇ observable (`observe::gammadot`).
+pub struct ShearRateFieldPlugin(pub crate::scenario::ShearRateFieldSpec);
+impl crate::plugin::SimPlugin for ShearRateFieldPlugin {
+    fn name(&self) -> String {
+        "shear_rate_field".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        let g = ShearRateField::new(self.0.clone(), b.out_dir.as_deref());
+        b.insert_resource(g);
+        b.add_system(crate::schedule::StepSet::Observe, shear_rate_field_system);
+        b.persist_with::<ShearRateField>("shear_rate_field", ShearRateField::restore)?;
+        Ok(())
+    }
+    fn finish(&self, f: &mut crate::plugin::SimFinish) -> Result<(), crate::GrainsError> {
+        let Some(mut g) = f.world.get_resource_mut::<ShearRateField>() else {
+            return Ok(());
+        };
+        // rewritten whole: a final write that succeeds repairs an earlier one
+        match g.write() {
+            Ok(()) => {
+                g.write_error = None;
+                Ok(())
+            }
+            Err(e) => Err(crate::GrainsError::Io {
+                message: e,
+                path: "Γ̇ outputs".into(),
+            }),
         }
     }
 }

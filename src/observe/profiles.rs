@@ -190,3 +190,27 @@ pub fn profiles_system(
         let _ = prof.write();
     }
 }
+
+/// The profile observable.
+pub struct ProfilesPlugin(pub u64, pub f64);
+impl crate::plugin::SimPlugin for ProfilesPlugin {
+    fn name(&self) -> String {
+        "profiles".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        let p = Profiles::new(self.0, self.1, b.out_dir.as_deref());
+        b.insert_resource(p);
+        b.add_system(crate::schedule::StepSet::Observe, profiles_system);
+        b.persist_with::<Profiles>("profiles", Profiles::restore)?;
+        Ok(())
+    }
+    fn finish(&self, f: &mut crate::plugin::SimFinish) -> Result<(), crate::GrainsError> {
+        match f.world.get_resource::<Profiles>().map(|p| p.write()) {
+            Some(Err(e)) => Err(crate::GrainsError::Io {
+                message: e.to_string(),
+                path: "profiles.csv".into(),
+            }),
+            _ => Ok(()),
+        }
+    }
+}

@@ -199,9 +199,6 @@ pub struct Rheology {
     /// report `completed`).
     #[serde(skip)]
     pub write_error: Option<String>,
-    /// Set once the run wrote the final outputs, so that `Drop` does not.
-    #[serde(skip)]
-    pub final_written: bool,
 }
 
 /// Profiles and scalars with their error bars.
@@ -276,7 +273,6 @@ impl Rheology {
             extra_force: Vec::new(),
             path: out.map(|d| d.to_path_buf()),
             write_error: None,
-            final_written: false,
         }
     }
 
@@ -805,17 +801,6 @@ impl Rheology {
     }
 }
 
-impl Drop for Rheology {
-    /// The final outputs (the simulation has no end-of-run hook for observables).
-    fn drop(&mut self) {
-        if !self.final_written
-            && let Err(e) = self.write()
-        {
-            eprintln!("grains: cannot write the rheology outputs: {e}");
-        }
-    }
-}
-
 /// The cell centre and half gap from the wall bodies (`None` without walls).
 pub fn cell_of(walls: &Query<&WallBody>) -> Option<(f64, f64)> {
     let (mut zb, mut zt, mut n) = (0.0, 0.0, 0);
@@ -843,6 +828,64 @@ pub fn rheology_system(
         if let Err(e) = r.write() {
             eprintln!("grains: cannot write the rheology outputs: {e}");
             r.write_error = Some(e);
+        }
+    }
+}
+
+/// The rheology profiles observable (`observe::rheology`).
+pub struct RheologyPlugin(pub crate::scenario::RheologySpec);
+impl crate::plugin::SimPlugin for RheologyPlugin {
+    fn name(&self) -> String {
+        "rheology".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        let s = b.scenario;
+        let mu_c = match (self.0.mu_c, &self.0.mu_c_file) {
+            (Some(m), _) => Some(m),
+            (None, Some(p)) => Some(read_mu_c(p).map_err(|m| crate::GrainsError::Io {
+                message: m,
+                path: p.clone(),
+            })?),
+            (None, None) => None,
+        };
+        let mu_p = if s.contact.tangential_ratio > 0.0 {
+            s.contact.friction
+        } else {
+            0.0
+        };
+        let r = Rheology::new(
+            self.0.clone(),
+            mu_c,
+            mu_p,
+            s.grains.diameter,
+            s.grains.density,
+            b.out_dir.as_deref(),
+        )
+        .with_buffer(buffer_geometry(&s.forcing));
+        b.insert_resource(r);
+        // plugins' pair forces (cohesion, ...) on the steps it samples
+        b.world
+            .resource_mut::<super::PairForceLog>()
+            .request_every(self.0.every);
+        b.add_system(crate::schedule::StepSet::Observe, rheology_system);
+        b.persist_with::<Rheology>("rheology", Rheology::restore)?;
+        Ok(())
+    }
+    fn finish(&self, f: &mut crate::plugin::SimFinish) -> Result<(), crate::GrainsError> {
+        let Some(mut r) = f.world.get_resource_mut::<Rheology>() else {
+            return Ok(());
+        };
+        // the files are rewritten whole, so a final write that succeeds
+        // repairs an earlier one that failed
+        match r.write() {
+            Ok(()) => {
+                r.write_error = None;
+                Ok(())
+            }
+            Err(e) => Err(crate::GrainsError::Io {
+                message: e,
+                path: "rheology outputs".into(),
+            }),
         }
     }
 }

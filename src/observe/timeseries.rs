@@ -173,3 +173,36 @@ pub fn timeseries_system(
     }
     ts.rows.push(row);
 }
+
+/// The time-series observable.
+pub struct TimeSeriesPlugin(pub u64);
+impl crate::plugin::SimPlugin for TimeSeriesPlugin {
+    fn name(&self) -> String {
+        "timeseries".into()
+    }
+    fn build(&self, b: &mut crate::plugin::SimBuilder) -> Result<(), crate::GrainsError> {
+        let ts = TimeSeries::open(self.0, b.out_dir.as_deref(), b.resuming).map_err(|e| {
+            crate::GrainsError::Io {
+                message: format!("cannot open timeseries.csv: {e}"),
+                path: format!("{:?}", b.out_dir),
+            }
+        })?;
+        b.insert_resource(ts);
+        b.add_system(crate::schedule::StepSet::Observe, timeseries_system);
+        b.persist_with::<TimeSeries>("timeseries", TimeSeries::restore)?;
+        Ok(())
+    }
+    fn finish(&self, f: &mut crate::plugin::SimFinish) -> Result<(), crate::GrainsError> {
+        match f
+            .world
+            .get_resource::<TimeSeries>()
+            .and_then(|t| t.write_error())
+        {
+            Some(e) => Err(crate::GrainsError::Io {
+                message: e,
+                path: "timeseries.csv".into(),
+            }),
+            None => Ok(()),
+        }
+    }
+}

@@ -231,7 +231,7 @@ pub fn plugins(s: &Scenario) -> Vec<Box<dyn SimPlugin>> {
     let ss = s.simple_shear.clone().expect("a simple-shear scenario");
     let frictional = s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0;
     vec![
-        Box::new(crate::core_plugins::IntegrationPlugin),
+        Box::new(crate::integrate::IntegrationPlugin),
         Box::new(LeesEdwardsPlugin {
             spec: ss.clone(),
             frictional,

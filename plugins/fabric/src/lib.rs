@@ -17,7 +17,7 @@
 //! largest diameter). The per-bin sums (contacts, Σn_x², Σn_x n_z, Σn_z²)
 //! go into [`grains::observe::blocks::Blocks`], so every value has a
 //! block-averaging error bar. `fabric.csv` in the run folder is rewritten
-//! every `write_every` samples and when the simulation is dropped.
+//! every `write_every` samples and when the run ends (the plugin's `finish`).
 //!
 //! Scenario: `plugins: [(name: "fabric", params: (every: 20, bin_width: 1.0))]`.
 
@@ -29,7 +29,9 @@ use grains::observe::rheology::cell_of;
 use grains::schedule::StepSet;
 use grains::store::GrainStore;
 use grains::walls::WallBody;
-use grains::{GrainsError, ParamError, PluginRegistry, SimBuilder, SimPlugin, parse_params};
+use grains::{
+    GrainsError, ParamError, PluginRegistry, SimBuilder, SimFinish, SimPlugin, parse_params,
+};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -130,8 +132,7 @@ impl Fabric {
         }
     }
 
-    /// Checkpoint restore: take the saved sums, keep this run's folder (the
-    /// value replaced has no folder then, so dropping it writes nothing).
+    /// Checkpoint restore: take the saved sums, keep this run's folder.
     pub fn restore(cur: &mut Self, saved: Self) -> Result<(), String> {
         if saved.bins != cur.bins || saved.spec != cur.spec {
             return Err("the fabric settings differ from the checkpoint's".into());
@@ -245,15 +246,6 @@ impl Fabric {
     }
 }
 
-impl Drop for Fabric {
-    /// The final output (observables have no end-of-run hook).
-    fn drop(&mut self) {
-        if let Err(e) = self.write() {
-            eprintln!("grains: cannot write fabric.csv: {e}");
-        }
-    }
-}
-
 /// Sample the fabric during the measurement (set `Observe`).
 pub fn fabric_system(
     mut f: ResMut<Fabric>,
@@ -291,6 +283,16 @@ impl SimPlugin for FabricPlugin {
         b.persist_with::<Fabric>("fabric", Fabric::restore)?;
         b.add_system(StepSet::Observe, fabric_system);
         Ok(())
+    }
+    /// The final `fabric.csv`; a failed write makes the run `failed`.
+    fn finish(&self, f: &mut SimFinish) -> Result<(), GrainsError> {
+        match f.world.get_resource::<Fabric>().map(Fabric::write) {
+            Some(Err(e)) => Err(GrainsError::Io {
+                message: e.to_string(),
+                path: "fabric.csv".into(),
+            }),
+            _ => Ok(()),
+        }
     }
 }
 
