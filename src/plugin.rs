@@ -73,7 +73,8 @@ pub struct SimFinish<'a> {
     pub world: &'a mut World,
     /// The scenario that was run.
     pub scenario: &'a Scenario,
-    /// The run folder the plugins were built with, if any.
+    /// The run folder of the run that ends (where its `meta.json` goes), if
+    /// any; a plugin's own files go where [`SimBuilder::out_dir`] said.
     pub out_dir: Option<&'a Path>,
     /// How the run ended.
     pub end: RunEnd,

@@ -49,8 +49,6 @@ pub struct Simulation {
     pub plugins: Vec<String>,
     /// The plugins themselves, for their [`SimPlugin::finish`].
     built: Vec<Box<dyn SimPlugin>>,
-    /// The run folder the plugins were built with ([`SimOptions::out_dir`]).
-    out_dir: Option<PathBuf>,
     pool: rayon::ThreadPool,
     /// The scenario.
     pub loaded: LoadedScenario,
@@ -550,7 +548,6 @@ impl Simulation {
             systems,
             plugins: names,
             built: plugins,
-            out_dir: opts.out_dir.clone(),
             pool,
             loaded: loaded.clone(),
             threads,
@@ -916,13 +913,45 @@ impl Simulation {
         progress: &mut dyn FnMut(Progress),
         stop_at_step: Option<u64>,
     ) -> Result<Meta, GrainsError> {
-        if self.loaded.scenario.simple_shear.is_some() {
-            return self.run_simple_shear(out_dir, ov, stop, progress, stop_at_step);
-        }
-        assert!(self.has_walls, "run() needs a shear cell");
+        assert!(
+            self.has_walls || self.loaded.scenario.simple_shear.is_some(),
+            "run() needs a shear cell or a simple-shear box"
+        );
         let t0 = Instant::now();
+        let before = self.world.resource::<RunState>().wall_seconds;
+        let wall = move || before + t0.elapsed().as_secs_f64();
+        let mut rs = self.begin_session(out_dir, ov, &wall)?;
+        let interrupted =
+            match self.run_stages(&mut rs, out_dir, &stop, progress, stop_at_step, &wall) {
+                Ok(i) => i,
+                Err(e) => {
+                    // the run ends here all the same: the plugins write what
+                    // they hold; the error that stopped it is the one told
+                    let _ = self.finish(out_dir, RunEnd::Failed);
+                    return Err(e);
+                }
+            };
+        let end = if self.halted().is_some() {
+            RunEnd::Failed
+        } else if interrupted {
+            RunEnd::Interrupted
+        } else {
+            RunEnd::Completed
+        };
+        self.end_session(rs, out_dir, end, &wall)
+    }
+
+    /// The start of a session of [`Self::run_until`]: a fresh run's packing
+    /// from the cache, the overrides of the first session, `scenario.ron`
+    /// and a `running` `meta.json`.
+    fn begin_session(
+        &mut self,
+        out_dir: Option<&Path>,
+        ov: RunOverrides,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<RunState, GrainsError> {
         let mut rs = self.world.resource::<RunState>().clone();
-        if rs.sessions == 0 && rs.stage == Stage::Prepare && rs.prep.done == 0 {
+        if self.has_walls && rs.sessions == 0 && rs.stage == Stage::Prepare && rs.prep.done == 0 {
             // a fresh run: its packing may be in the cache
             if let Some((prep, info)) = self.take_cached_packing(out_dir)? {
                 rs.prep = prep;
@@ -933,19 +962,6 @@ impl Simulation {
             rs.overrides = ov;
         }
         rs.sessions += 1;
-        let before = rs.wall_seconds;
-        let wall = move || before + t0.elapsed().as_secs_f64();
-        let write_meta = |m: &Meta| -> Result<(), GrainsError> {
-            if let Some(d) = out_dir {
-                let p = d.join("meta.json");
-                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap())
-                    .map_err(|e| GrainsError::Io {
-                        message: format!("cannot write: {e}"),
-                        path: p.display().to_string(),
-                    })?;
-            }
-            Ok(())
-        };
         if let Some(d) = out_dir {
             let p = d.join("scenario.ron");
             std::fs::write(&p, self.loaded.resolved_ron()).map_err(|e| GrainsError::Io {
@@ -953,24 +969,44 @@ impl Simulation {
                 path: p.display().to_string(),
             })?;
         }
+        if !self.has_walls && rs.stage == Stage::Prepare {
+            // a simple-shear box shears from its first step
+            self.plan_simple_shear(&mut rs);
+        }
         self.world.insert_resource(rs.clone());
-        write_meta(&self.meta("running", rs.prepare.clone(), rs.shear_steps, wall()))?;
+        write_meta(
+            out_dir,
+            &self.meta("running", rs.prepare.clone(), rs.shear_steps, wall()),
+        )?;
+        Ok(rs)
+    }
+
+    /// The stages of [`Self::run_until`] as a state machine, in chunks of
+    /// at most 500 steps, a checkpoint every `run.checkpoint_every` steps;
+    /// true when the run was interrupted (its checkpoint written).
+    fn run_stages(
+        &mut self,
+        rs: &mut RunState,
+        out_dir: Option<&Path>,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+        stop_at_step: Option<u64>,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<bool, GrainsError> {
         let every = self.loaded.scenario.run.checkpoint_every.max(1);
         let chunk = 500u64;
-        let mut interrupted = false;
         loop {
             if self.halted().is_some() || rs.stage == Stage::Done {
-                break;
+                return Ok(false);
             }
             let step = self.clock().step;
             if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
-                interrupted = true;
                 if let Some(d) = out_dir {
                     rs.wall_seconds = wall();
                     self.world.insert_resource(rs.clone());
                     self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
                 }
-                break;
+                return Ok(true);
             }
             let mut budget = chunk;
             if out_dir.is_some() {
@@ -980,95 +1016,12 @@ impl Simulation {
                 budget = budget.min(s - step);
             }
             match rs.stage {
-                Stage::Prepare => {
-                    if !rs.prep.finished {
-                        self.prepare_advance(&mut rs.prep, budget, progress);
-                    }
-                    if rs.prep.finished && self.halted().is_none() {
-                        if rs.packing.is_none() {
-                            // the end of the compression, before the walls move
-                            rs.packing = self.store_packing(out_dir, &rs.prep, rs.sessions == 1);
-                        }
-                        rs.prepare = Some(rs.prep.report());
-                        self.world.insert_resource(rs.clone());
-                        write_meta(&self.meta("running", rs.prepare.clone(), 0, wall()))?;
-                        self.start_shear();
-                        let r = self.loaded.scenario.run.clone();
-                        let strain = r.strain;
-                        rs.warm_steps = match &r.steady {
-                            Some(st) => {
-                                let (cap, window) = (
-                                    self.steps_for_strain(st.max_warmup_strain),
-                                    self.steps_for_strain(st.window_strain),
-                                );
-                                let step = self.clock().step;
-                                self.world
-                                    .resource_mut::<crate::steady::SteadyState>()
-                                    .start(step, window);
-                                cap
-                            }
-                            None => self.steps_for_strain(r.warmup_strain),
-                        };
-                        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
-                            (Some(n), _) => n,
-                            (None, Some(s)) => self.steps_for_strain(s),
-                            (None, None) => self.steps_for_strain(strain),
-                        };
-                        rs.stage = Stage::Warmup;
-                        rs.stage_done = 0;
-                    }
-                }
+                Stage::Prepare => self.prepare_stage(rs, budget, out_dir, progress, wall)?,
                 Stage::Warmup | Stage::Measure => {
-                    let (phase, total) = if rs.stage == Stage::Warmup {
-                        (Phase::Warmup, rs.warm_steps)
-                    } else {
-                        (Phase::Measure, rs.measure_steps)
-                    };
-                    let verdict = (rs.stage == Stage::Warmup)
-                        .then(|| self.world.get_resource::<crate::steady::SteadyState>())
-                        .flatten()
-                        .map(|st| {
-                            st.verdict.clone().or_else(|| {
-                                // a cell that does not shear (V = 0) has no warm-up to judge
-                                (rs.stage_done >= total && total > 0)
-                                    .then(|| st.not_steady(self.clock().step, self.clock().strain))
-                            })
-                        });
-                    if let Some(Some(v)) = verdict {
-                        rs.steady = Some(v);
-                    }
-                    if rs.stage_done >= total || (rs.stage == Stage::Warmup && rs.steady.is_some())
-                    {
-                        if rs.stage == Stage::Warmup {
-                            self.start_measure();
-                            rs.stage = Stage::Measure;
-                        } else {
-                            rs.stage = Stage::Done;
-                        }
-                        rs.stage_done = 0;
+                    if self.shear_stage(rs, budget, progress) {
+                        // a stage ended: go round again before the checkpoint
                         continue;
                     }
-                    let mut n = budget.min(total - rs.stage_done);
-                    if rs.stage == Stage::Warmup
-                        && let Some(st) = self.world.get_resource::<crate::steady::SteadyState>()
-                    {
-                        // stop at the window end, where the test decides
-                        n = n.min(st.steps_to_window_end(self.clock().step));
-                    }
-                    self.steps(n);
-                    rs.stage_done += n;
-                    rs.shear_steps += n;
-                    let steady = (rs.stage == Stage::Warmup)
-                        .then(|| self.steady_progress())
-                        .flatten();
-                    progress(Progress {
-                        phase,
-                        done: rs.stage_done,
-                        total,
-                        strain: self.clock().strain,
-                        prepare: None,
-                        steady,
-                    });
                 }
                 Stage::Done => unreachable!("left the loop above"),
             }
@@ -1081,13 +1034,127 @@ impl Simulation {
                 self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
             }
         }
-        let end = if self.halted().is_some() {
-            RunEnd::Failed
-        } else if interrupted {
-            RunEnd::Interrupted
-        } else {
-            RunEnd::Completed
+    }
+
+    /// Up to `budget` steps of the compression; at its end the packing is
+    /// stored, the walls start and the warm-up and measurement are planned.
+    fn prepare_stage(
+        &mut self,
+        rs: &mut RunState,
+        budget: u64,
+        out_dir: Option<&Path>,
+        progress: &mut dyn FnMut(Progress),
+        wall: &dyn Fn() -> f64,
+    ) -> Result<(), GrainsError> {
+        if !rs.prep.finished {
+            self.prepare_advance(&mut rs.prep, budget, progress);
+        }
+        if !rs.prep.finished || self.halted().is_some() {
+            return Ok(());
+        }
+        if rs.packing.is_none() {
+            // the end of the compression, before the walls move
+            rs.packing = self.store_packing(out_dir, &rs.prep, rs.sessions == 1);
+        }
+        rs.prepare = Some(rs.prep.report());
+        self.world.insert_resource(rs.clone());
+        write_meta(
+            out_dir,
+            &self.meta("running", rs.prepare.clone(), 0, wall()),
+        )?;
+        self.start_shear();
+        let r = self.loaded.scenario.run.clone();
+        rs.warm_steps = match &r.steady {
+            Some(st) => {
+                let (cap, window) = (
+                    self.steps_for_strain(st.max_warmup_strain),
+                    self.steps_for_strain(st.window_strain),
+                );
+                let step = self.clock().step;
+                self.world
+                    .resource_mut::<crate::steady::SteadyState>()
+                    .start(step, window);
+                cap
+            }
+            None => self.steps_for_strain(r.warmup_strain),
         };
+        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
+            (Some(n), _) => n,
+            (None, Some(s)) => self.steps_for_strain(s),
+            (None, None) => self.steps_for_strain(r.strain),
+        };
+        rs.stage = Stage::Warmup;
+        rs.stage_done = 0;
+        Ok(())
+    }
+
+    /// Up to `budget` steps of the warm-up or the measurement, or, when the
+    /// stage is over (its steps done, or the warm-up found steady), the
+    /// move to the next stage: then true and no step.
+    fn shear_stage(
+        &mut self,
+        rs: &mut RunState,
+        budget: u64,
+        progress: &mut dyn FnMut(Progress),
+    ) -> bool {
+        let warmup = rs.stage == Stage::Warmup;
+        let (phase, total) = if warmup {
+            (Phase::Warmup, rs.warm_steps)
+        } else {
+            (Phase::Measure, rs.measure_steps)
+        };
+        let verdict = warmup
+            .then(|| self.world.get_resource::<crate::steady::SteadyState>())
+            .flatten()
+            .map(|st| {
+                st.verdict.clone().or_else(|| {
+                    // a cell that does not shear (V = 0) has no warm-up to judge
+                    (rs.stage_done >= total && total > 0)
+                        .then(|| st.not_steady(self.clock().step, self.clock().strain))
+                })
+            });
+        if let Some(Some(v)) = verdict {
+            rs.steady = Some(v);
+        }
+        if rs.stage_done >= total || (warmup && rs.steady.is_some()) {
+            if warmup {
+                self.start_measure();
+                rs.stage = Stage::Measure;
+            } else {
+                rs.stage = Stage::Done;
+            }
+            rs.stage_done = 0;
+            return true;
+        }
+        let mut n = budget.min(total - rs.stage_done);
+        if warmup && let Some(st) = self.world.get_resource::<crate::steady::SteadyState>() {
+            // stop at the window end, where the test decides
+            n = n.min(st.steps_to_window_end(self.clock().step));
+        }
+        self.steps(n);
+        rs.stage_done += n;
+        rs.shear_steps += n;
+        let steady = warmup.then(|| self.steady_progress()).flatten();
+        progress(Progress {
+            phase,
+            done: rs.stage_done,
+            total,
+            strain: self.clock().strain,
+            prepare: None,
+            steady,
+        });
+        false
+    }
+
+    /// The end of a session: every plugin's `finish`, then `meta.json` with
+    /// the status (`failed` when an output was lost).
+    fn end_session(
+        &mut self,
+        mut rs: RunState,
+        out_dir: Option<&Path>,
+        end: RunEnd,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<Meta, GrainsError> {
         let lost = self.finish(out_dir, end);
         let status = match end {
             _ if !lost.is_empty() => "failed",
@@ -1103,7 +1170,7 @@ impl Simulation {
         self.world.insert_resource(rs.clone());
         let mut meta = self.meta(status, prep, rs.shear_steps, rs.wall_seconds);
         meta.output_errors = lost.clone();
-        let written = write_meta(&meta);
+        let written = write_meta(out_dir, &meta);
         if !lost.is_empty() {
             // a run whose measurements did not all reach the disk is not
             // `completed`, whatever else it did
@@ -1137,7 +1204,7 @@ impl Simulation {
         let mut f = SimFinish {
             world: &mut self.world,
             scenario: &self.loaded.scenario,
-            out_dir: self.out_dir.as_deref(),
+            out_dir,
             end,
         };
         for p in &self.built {
@@ -1529,6 +1596,20 @@ impl Simulation {
         };
         Ok((ps.report(), info))
     }
+}
+
+/// Write `meta.json` into the run folder `out_dir` (nothing without one).
+fn write_meta(out_dir: Option<&Path>, m: &Meta) -> Result<(), GrainsError> {
+    if let Some(d) = out_dir {
+        let p = d.join("meta.json");
+        crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap()).map_err(
+            |e| GrainsError::Io {
+                message: format!("cannot write: {e}"),
+                path: p.display().to_string(),
+            },
+        )?;
+    }
+    Ok(())
 }
 
 /// Run up to `n` steps of `schedule` on `pool`, stopping early if the

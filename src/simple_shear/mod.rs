@@ -35,7 +35,7 @@ use crate::error::GrainsError;
 use crate::plugin::{SimBuilder, SimPlugin};
 use crate::scenario::{LoadedScenario, Scenario, SimpleShearSpec};
 use crate::schedule::StepSet;
-use crate::sim::{Meta, Progress, RunOverrides, RunState, SimOptions, Simulation, Stage};
+use crate::sim::{RunState, SimOptions, Simulation, Stage};
 use crate::store::{FREE, GrainInit, GrainStore};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -43,10 +43,6 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 pub use observe::{SimpleShearSeries, SimpleShearSummary};
 
@@ -451,138 +447,22 @@ pub fn box_stress(
 }
 
 impl Simulation {
-    /// [`Simulation::run_until`] for a simple-shear box: warm-up (the
-    /// compaction included) for `run.warmup_strain`, then measurement for
-    /// `run.strain` (or the overrides), strain γ̇ t; checkpoints as in the
-    /// walled cell; at the end `simple_shear.json` and
-    /// `simple_shear_profile.csv`.
-    pub(crate) fn run_simple_shear(
-        &mut self,
-        out_dir: Option<&Path>,
-        ov: RunOverrides,
-        stop: Arc<AtomicBool>,
-        progress: &mut dyn FnMut(Progress),
-        stop_at_step: Option<u64>,
-    ) -> Result<Meta, GrainsError> {
-        let t0 = Instant::now();
-        let mut rs = self.world.resource::<RunState>().clone();
-        if rs.sessions == 0 {
-            rs.overrides = ov;
-        }
-        rs.sessions += 1;
-        let before = rs.wall_seconds;
-        let wall = move || before + t0.elapsed().as_secs_f64();
-        let io = |p: &Path, e: std::io::Error| GrainsError::Io {
-            message: format!("cannot write: {e}"),
-            path: p.display().to_string(),
-        };
-        let write_meta = |m: &Meta| -> Result<(), GrainsError> {
-            if let Some(d) = out_dir {
-                let p = d.join("meta.json");
-                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap())
-                    .map_err(|e| io(&p, e))?;
-            }
-            Ok(())
-        };
-        if let Some(d) = out_dir {
-            let p = d.join("scenario.ron");
-            std::fs::write(&p, self.loaded.resolved_ron()).map_err(|e| io(&p, e))?;
-        }
+    /// The plan of a simple-shear run, which shears from its first step:
+    /// the warm-up and measured steps at the imposed γ̇ (the run loop calls
+    /// this for the stage `Prepare`, which such a run skips).
+    pub(crate) fn plan_simple_shear(&mut self, rs: &mut RunState) {
         let dt = self.clock().dt;
         let gd = self.world.resource::<LeBox>().gamma_dot;
         let steps_for = |strain: f64| (strain / (gd * dt)).ceil() as u64;
-        if rs.stage == Stage::Prepare {
-            let r = &self.loaded.scenario.run;
-            rs.warm_steps = steps_for(r.warmup_strain);
-            rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
-                (Some(n), _) => n,
-                (None, Some(s)) => steps_for(s),
-                (None, None) => steps_for(r.strain),
-            };
-            rs.stage = Stage::Warmup;
-            rs.stage_done = 0;
-        }
-        self.world.insert_resource(rs.clone());
-        write_meta(&self.meta("running", None, rs.shear_steps, wall()))?;
-        let every = self.loaded.scenario.run.checkpoint_every.max(1);
-        let mut interrupted = false;
-        loop {
-            if self.halted().is_some() || rs.stage == Stage::Done {
-                break;
-            }
-            let step = self.clock().step;
-            if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
-                interrupted = true;
-                if let Some(d) = out_dir {
-                    rs.wall_seconds = wall();
-                    self.world.insert_resource(rs.clone());
-                    self.write_checkpoint(&d.join(crate::checkpoint::CHECKPOINT_FILE))?;
-                }
-                break;
-            }
-            let (phase, total) = if rs.stage == Stage::Warmup {
-                (Phase::Warmup, rs.warm_steps)
-            } else {
-                (Phase::Measure, rs.measure_steps)
-            };
-            if rs.stage_done >= total {
-                if rs.stage == Stage::Warmup {
-                    self.start_measure();
-                    rs.stage = Stage::Measure;
-                } else {
-                    rs.stage = Stage::Done;
-                }
-                rs.stage_done = 0;
-                continue;
-            }
-            let mut budget = 500u64.min(total - rs.stage_done);
-            if out_dir.is_some() {
-                budget = budget.min(every - step % every);
-            }
-            if let Some(s) = stop_at_step {
-                budget = budget.min(s - step);
-            }
-            self.steps(budget);
-            rs.stage_done += budget;
-            rs.shear_steps += budget;
-            progress(Progress {
-                phase,
-                done: rs.stage_done,
-                total,
-                strain: self.clock().strain,
-                prepare: None,
-                steady: None,
-            });
-            if let Some(d) = out_dir
-                && self.halted().is_none()
-                && self.clock().step.is_multiple_of(every)
-            {
-                rs.wall_seconds = wall();
-                self.world.insert_resource(rs.clone());
-                self.write_checkpoint(&d.join(crate::checkpoint::CHECKPOINT_FILE))?;
-            }
-        }
-        let status = if self.halted().is_some() {
-            "failed"
-        } else if interrupted {
-            "interrupted"
-        } else {
-            "completed"
+        let r = &self.loaded.scenario.run;
+        rs.warm_steps = steps_for(r.warmup_strain);
+        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
+            (Some(n), _) => n,
+            (None, Some(s)) => steps_for(s),
+            (None, None) => steps_for(r.strain),
         };
-        if let Some(d) = out_dir {
-            let sum = self.simple_shear_summary();
-            let p = d.join("simple_shear.json");
-            crate::output::write_atomic(&p, &serde_json::to_string_pretty(&sum).unwrap())
-                .map_err(|e| io(&p, e))?;
-            let p = d.join("simple_shear_profile.csv");
-            let series = self.world.resource::<SimpleShearSeries>();
-            crate::output::write_atomic(&p, &series.profile_csv()).map_err(|e| io(&p, e))?;
-        }
-        rs.wall_seconds = wall();
-        self.world.insert_resource(rs.clone());
-        let meta = self.meta(status, None, rs.shear_steps, rs.wall_seconds);
-        write_meta(&meta)?;
-        Ok(meta)
+        rs.stage = Stage::Warmup;
+        rs.stage_done = 0;
     }
 
     /// The block-averaged measurement of a simple-shear run so far.

@@ -9,7 +9,7 @@ use crate::clock::{Clock, Phase};
 use crate::error::GrainsError;
 use crate::observe::blocks::Blocks;
 use crate::output::CsvFile;
-use crate::plugin::{SimBuilder, SimPlugin};
+use crate::plugin::{SimBuilder, SimFinish, SimPlugin};
 use crate::scenario::SimpleShearSpec;
 use crate::schedule::StepSet;
 use crate::store::GrainStore;
@@ -364,6 +364,31 @@ impl SimPlugin for SimpleShearSeriesPlugin {
         b.insert_resource(s);
         b.add_system(StepSet::Observe, simple_shear_series_system);
         b.persist_with::<SimpleShearSeries>("simple_shear", SimpleShearSeries::restore)?;
+        Ok(())
+    }
+    /// `simple_shear.json` (the block-averaged summary) and
+    /// `simple_shear_profile.csv` into the run folder.
+    fn finish(&self, f: &mut SimFinish) -> Result<(), GrainsError> {
+        let Some(d) = f.out_dir else {
+            return Ok(());
+        };
+        let (Some(b), Some(series)) = (
+            f.world.get_resource::<LeBox>(),
+            f.world.get_resource::<SimpleShearSeries>(),
+        ) else {
+            return Ok(());
+        };
+        let io = |p: &std::path::Path, e: std::io::Error| GrainsError::Io {
+            message: format!("cannot write: {e}"),
+            path: p.display().to_string(),
+        };
+        let g = &f.scenario.grains;
+        let sum = series.summary(b, g.diameter, g.density);
+        let p = d.join("simple_shear.json");
+        crate::output::write_atomic(&p, &serde_json::to_string_pretty(&sum).unwrap())
+            .map_err(|e| io(&p, e))?;
+        let p = d.join("simple_shear_profile.csv");
+        crate::output::write_atomic(&p, &series.profile_csv()).map_err(|e| io(&p, e))?;
         Ok(())
     }
 }
