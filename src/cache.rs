@@ -241,7 +241,7 @@ pub fn lookup(path: &Path, key: &PackingKey) -> Option<(u64, bool)> {
     if ck.header.scenario != key.text {
         return None;
     }
-    let prep: crate::sim::PrepState = decode(ck.entries.get(PREP_KEY)?).ok()?;
+    let prep: crate::prepare::PrepState = decode(ck.entries.get(PREP_KEY)?).ok()?;
     let files: Option<BTreeMap<String, Vec<u8>>> = decode(ck.entries.get(FILES_KEY)?).ok()?;
     prep.finished.then_some((prep.done, files.is_some()))
 }

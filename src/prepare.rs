@@ -1,5 +1,6 @@
 //! The seeded loose start: rough walls of glued grains and a jittered hexagonal
-//! lattice of polydisperse disks between them, without overlaps.
+//! lattice of polydisperse disks between them, without overlaps; and the
+//! state of the compression that follows it.
 
 use crate::scenario::Scenario;
 use crate::store::{BOTTOM, FREE, GrainInit, TOP};
@@ -96,5 +97,69 @@ pub fn shear_cell(s: &Scenario) -> Packing {
     Packing {
         grains,
         wall_z: [0.0, z_top],
+    }
+}
+
+/// Result of the compression phase.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct PrepareReport {
+    /// Steps taken.
+    pub steps: u64,
+    /// Whether the gap became steady before `max_prepare_time`.
+    pub converged: bool,
+    /// The gap at the end.
+    pub gap: f64,
+    /// Mean wall stress over the last time unit.
+    pub sigma_mean: f64,
+}
+
+/// Progress of the compression, kept across calls (and checkpoints).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PrepState {
+    /// Steps taken.
+    pub done: u64,
+    /// Steps taken in the current chunk (one time unit).
+    pub chunk_done: u64,
+    /// Length of the current chunk.
+    pub chunk_len: u64,
+    /// The gap at the end of the previous chunk (NaN before the first).
+    pub last_gap: f64,
+    /// Whether the top wall is still a piston.
+    pub piston: bool,
+    /// Whether the gap became steady.
+    pub converged: bool,
+    /// The gap at the end of the last chunk.
+    pub gap: f64,
+    /// The mean wall stress over the last chunk.
+    pub sigma_mean: f64,
+    /// Whether the compression is over (converged or out of steps).
+    pub finished: bool,
+}
+
+impl Default for PrepState {
+    fn default() -> Self {
+        Self {
+            done: 0,
+            chunk_done: 0,
+            chunk_len: 0,
+            last_gap: f64::NAN,
+            piston: true,
+            converged: false,
+            gap: 0.0,
+            sigma_mean: 0.0,
+            finished: false,
+        }
+    }
+}
+
+impl PrepState {
+    /// The report of the compression so far.
+    pub fn report(&self) -> PrepareReport {
+        PrepareReport {
+            steps: self.done,
+            converged: self.converged,
+            gap: self.gap,
+            sigma_mean: self.sigma_mean,
+        }
     }
 }

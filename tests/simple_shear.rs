@@ -40,7 +40,7 @@ const FROZEN: &str = "servo_time: 1e12";
 /// A box of height `h` holding `grains`, the servo frozen.
 fn frozen_box(grains: &[GrainInit], h: f64) -> Simulation {
     let l = scenario(256, 1, FROZEN, "");
-    simple_shear::with_grains(&l, grains, h, &one_thread()).unwrap()
+    Simulation::simple_shear_with_grains(&l, grains, h, &one_thread()).unwrap()
 }
 
 /// A free grain moving up through the top of the box reappears at the

@@ -117,3 +117,21 @@ impl LoadedScenario {
         locate_field(&self.source, path)
     }
 }
+
+/// Read μ_c from a calibration file: the first number in it (`#` starts a comment).
+pub fn read_mu_c(path: &str) -> Result<f64, String> {
+    let s = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    for line in s.lines() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if let Some(tok) = line.split([',', ' ', '\t', '=']).find(|t| !t.is_empty()) {
+            let v: f64 = tok
+                .parse()
+                .map_err(|_| format!("{path}: expected a number, got `{tok}`"))?;
+            if v.is_finite() && v > 0.0 {
+                return Ok(v);
+            }
+            return Err(format!("{path}: mu_c must be > 0, got {v}"));
+        }
+    }
+    Err(format!("{path}: no number found"))
+}

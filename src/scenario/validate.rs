@@ -314,8 +314,7 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
                 }
                 if r.mu_c.is_none() {
                     if let Some(path) = &r.mu_c_file {
-                        crate::observe::rheology::read_mu_c(path)
-                            .map_err(|m| c.err(&f("mu_c_file"), m))?;
+                        super::read_mu_c(path).map_err(|m| c.err(&f("mu_c_file"), m))?;
                     }
                 }
             }

@@ -33,9 +33,8 @@ use crate::clock::{Clock, Phase};
 use crate::contact::{ContactParams, LeImage, compute_contacts_le};
 use crate::error::GrainsError;
 use crate::plugin::{SimBuilder, SimPlugin};
-use crate::scenario::{LoadedScenario, Scenario, SimpleShearSpec};
+use crate::scenario::{Scenario, SimpleShearSpec};
 use crate::schedule::StepSet;
-use crate::sim::{RunState, SimOptions, Simulation, Stage};
 use crate::store::{FREE, GrainInit, GrainStore};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -182,44 +181,6 @@ pub fn loose_box(s: &Scenario, ss: &SimpleShearSpec) -> (Vec<GrainInit>, f64) {
         });
     }
     (grains, height)
-}
-
-/// The simulation of a simple-shear scenario from its loose start
-/// (`resuming`: for [`Simulation::resume_from`]).
-pub fn build(
-    loaded: &LoadedScenario,
-    opts: &SimOptions,
-    resuming: bool,
-) -> Result<Simulation, GrainsError> {
-    let ss = loaded
-        .scenario
-        .simple_shear
-        .as_ref()
-        .expect("a simple-shear scenario");
-    let (grains, _) = loose_box(&loaded.scenario, ss);
-    let mut sim = Simulation::assemble_box(loaded, &grains, opts, resuming)?;
-    // the build's initial list is not periodic in z: the first step's
-    // broad phase rebuilds it
-    sim.world.resource_mut::<NeighborList>().dirty = true;
-    Ok(sim)
-}
-
-/// A simple-shear simulation holding the given grains in a box of height
-/// `height` (tests), image shift 0.
-pub fn with_grains(
-    loaded: &LoadedScenario,
-    grains: &[GrainInit],
-    height: f64,
-    opts: &SimOptions,
-) -> Result<Simulation, GrainsError> {
-    let mut sim = Simulation::assemble_box(loaded, grains, opts, false)?;
-    {
-        let mut b = sim.world.resource_mut::<LeBox>();
-        b.height = height;
-        b.ref_height = height;
-    }
-    sim.world.resource_mut::<NeighborList>().dirty = true;
-    Ok(sim)
 }
 
 /// The built-in plugins of a simple-shear scenario, in build order.
@@ -444,33 +405,4 @@ pub fn box_stress(
         ktau / a,
         stiff / a,
     )
-}
-
-impl Simulation {
-    /// The plan of a simple-shear run, which shears from its first step:
-    /// the warm-up and measured steps at the imposed γ̇ (the run loop calls
-    /// this for the stage `Prepare`, which such a run skips).
-    pub(crate) fn plan_simple_shear(&mut self, rs: &mut RunState) {
-        let dt = self.clock().dt;
-        let gd = self.world.resource::<LeBox>().gamma_dot;
-        let steps_for = |strain: f64| (strain / (gd * dt)).ceil() as u64;
-        let r = &self.loaded.scenario.run;
-        rs.warm_steps = steps_for(r.warmup_strain);
-        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
-            (Some(n), _) => n,
-            (None, Some(s)) => steps_for(s),
-            (None, None) => steps_for(r.strain),
-        };
-        rs.stage = Stage::Warmup;
-        rs.stage_done = 0;
-    }
-
-    /// The block-averaged measurement of a simple-shear run so far.
-    pub fn simple_shear_summary(&self) -> SimpleShearSummary {
-        let b = self.world.resource::<LeBox>();
-        let s = &self.loaded.scenario;
-        self.world
-            .resource::<SimpleShearSeries>()
-            .summary(b, s.grains.diameter, s.grains.density)
-    }
 }

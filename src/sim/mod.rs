@@ -2,6 +2,8 @@
 //! schedule) and running it through its phases: compression, warm-up,
 //! measurement.
 
+mod simple_shear;
+
 use crate::broad_phase::NeighborList;
 use crate::checkpoint::{CHECKPOINT_FILE, Checkpoint, Header, Persisted};
 use crate::clock::{Clock, Phase};
@@ -11,6 +13,7 @@ use crate::error::GrainsError;
 use crate::forcing::spawn_zones;
 use crate::observe::{Profiles, TimeSeries};
 use crate::plugin::{PluginRegistry, RunEnd, SimBuilder, SimFinish, SimPlugin, SystemInfo};
+pub use crate::prepare::{PrepState, PrepareReport};
 use crate::scenario::LoadedScenario;
 use crate::schedule::{StepSet, step_schedule};
 use crate::store::{FREE, GrainInit, GrainStore};
@@ -66,19 +69,6 @@ pub struct Simulation {
     /// When the simulation was built: the run folder's files modified since
     /// then are the run's own (what a cached packing carries).
     created: std::time::SystemTime,
-}
-
-/// Result of the compression phase.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct PrepareReport {
-    /// Steps taken.
-    pub steps: u64,
-    /// Whether the gap became steady before `max_prepare_time`.
-    pub converged: bool,
-    /// The gap at the end.
-    pub gap: f64,
-    /// Mean wall stress over the last time unit.
-    pub sigma_mean: f64,
 }
 
 /// What a finished (or interrupted) run reports.
@@ -181,57 +171,6 @@ pub enum Stage {
     Measure,
     /// Every phase done.
     Done,
-}
-
-/// Progress of the compression, kept across calls (and checkpoints).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PrepState {
-    /// Steps taken.
-    pub done: u64,
-    /// Steps taken in the current chunk (one time unit).
-    pub chunk_done: u64,
-    /// Length of the current chunk.
-    pub chunk_len: u64,
-    /// The gap at the end of the previous chunk (NaN before the first).
-    pub last_gap: f64,
-    /// Whether the top wall is still a piston.
-    pub piston: bool,
-    /// Whether the gap became steady.
-    pub converged: bool,
-    /// The gap at the end of the last chunk.
-    pub gap: f64,
-    /// The mean wall stress over the last chunk.
-    pub sigma_mean: f64,
-    /// Whether the compression is over (converged or out of steps).
-    pub finished: bool,
-}
-
-impl Default for PrepState {
-    fn default() -> Self {
-        Self {
-            done: 0,
-            chunk_done: 0,
-            chunk_len: 0,
-            last_gap: f64::NAN,
-            piston: true,
-            converged: false,
-            gap: 0.0,
-            sigma_mean: 0.0,
-            finished: false,
-        }
-    }
-}
-
-impl PrepState {
-    /// The report of the compression so far.
-    pub fn report(&self) -> PrepareReport {
-        PrepareReport {
-            steps: self.done,
-            converged: self.converged,
-            gap: self.gap,
-            sigma_mean: self.sigma_mean,
-        }
-    }
 }
 
 /// Where a run is: its stage, the compression's progress, the shear plan
@@ -356,7 +295,7 @@ impl Simulation {
     /// The shear cell of a scenario: loose start between the two walls.
     pub fn new(loaded: &LoadedScenario, opts: &SimOptions) -> Result<Self, GrainsError> {
         if loaded.scenario.simple_shear.is_some() {
-            return crate::simple_shear::build(loaded, opts, false);
+            return Self::simple_shear(loaded, opts, false);
         }
         let p = crate::prepare::shear_cell(&loaded.scenario);
         Self::assemble(loaded, &p.grains, Some(p.wall_z), opts, false)
@@ -389,7 +328,7 @@ impl Simulation {
     /// accumulating into [`crate::bench::SetTimes`]. A simulation that never
     /// calls this schedules nothing extra.
     pub fn enable_profiler(&mut self) {
-        crate::bench::add_set_timers(&mut self.world, &mut self.schedule);
+        crate::schedule::add_set_timers(&mut self.world, &mut self.schedule);
     }
 
     /// A wall-less box holding `grains` for a simple-shear scenario (see
@@ -1351,7 +1290,7 @@ impl Simulation {
             ..opts.clone()
         };
         if loaded.scenario.simple_shear.is_some() {
-            let mut sim = crate::simple_shear::build(loaded, &opts, true)?;
+            let mut sim = Self::simple_shear(loaded, &opts, true)?;
             sim.restore(ck)?;
             return Ok(sim);
         }
