@@ -25,34 +25,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a scenario (the built-in default when none is given).
-    Run {
-        /// Scenario file (RON).
-        scenario: Option<PathBuf>,
-        /// Run folder (default: runs/<scenario name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Worker threads (0 = auto: one thread or all cores, whichever runs
-        /// the first steps faster; the result is the same for any count).
-        #[arg(long, default_value_t = 0, value_parser = thread_count)]
-        threads: usize,
-        /// Measured shear steps (replaces the scenario's `run.strain`).
-        #[arg(long, value_parser = step_count)]
-        steps: Option<u64>,
-        /// Measured shear strain (replaces `run.strain`).
-        #[arg(long, value_parser = strain_value)]
-        strain: Option<f64>,
-        /// Continue the run in this folder from its checkpoint (with the
-        /// scenario and plan it was started with, and its thread count
-        /// unless --threads names another; a SCENARIO given too must be the
-        /// same).
-        #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
-        resume: Option<PathBuf>,
-        /// Neither read nor write the packing cache ($GRAINS_CACHE, else
-        /// $XDG_CACHE_HOME/grains/packings, else ~/.cache/grains/packings):
-        /// compress the packing here.
-        #[arg(long)]
-        no_cache: bool,
-    },
+    Run(RunArgs),
     /// Validate a scenario and print it resolved, with derived numbers and scheduled systems.
     Check {
         /// Scenario file (RON); the built-in default when omitted.
@@ -74,46 +47,81 @@ enum Cmd {
     /// Run a sweep file's points in parallel (or write a SLURM job array), with a results table.
     Sweep(crate::sweep::SweepArgs),
     /// Time a scenario's shearing steps and print particle-steps per second.
-    Bench {
-        /// Scenario file (RON); the built-in default when omitted.
-        scenario: Option<PathBuf>,
-        /// Timed shear steps.
-        #[arg(long, default_value_t = 20000)]
-        steps: u64,
-        /// Worker threads (0 = auto: measured on the first steps, as `run`).
-        #[arg(long, default_value_t = 1, value_parser = thread_count)]
-        threads: usize,
-        /// Steps of shear before timing.
-        #[arg(long, default_value_t = 5000)]
-        warmup: u64,
-        /// Tile the prepared cell K times along x (N and the width × K) and time that.
-        #[arg(long, default_value_t = 1)]
-        width_factor: usize,
-        /// Scaling measurement: time tiled cells for every `--factors` K and `--scale-threads` T.
-        #[arg(long)]
-        scale: bool,
-        /// Width factors of `--scale`.
-        #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
-        factors: Vec<usize>,
-        /// Thread counts of `--scale`.
-        #[arg(long, value_delimiter = ',', default_value = "1,2")]
-        scale_threads: Vec<usize>,
-        /// Timed steps of a `--scale` point: max(steps / K, min-steps).
-        #[arg(long, default_value_t = 2000)]
-        min_steps: u64,
-        /// Write the `--scale` curve as a PNG plot here.
-        #[arg(long)]
-        plot: Option<PathBuf>,
-        /// Write the reports as JSON here.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Do not schedule the per-set profiler.
-        #[arg(long)]
-        no_profile: bool,
-        /// Neither read nor write the packing cache (compress the base cell here).
-        #[arg(long)]
-        no_cache: bool,
-    },
+    Bench(BenchArgs),
+}
+
+/// The arguments of `grains run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (RON).
+    pub scenario: Option<PathBuf>,
+    /// Run folder (default: runs/<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (0 = auto: one thread or all cores, whichever runs
+    /// the first steps faster; the result is the same for any count).
+    #[arg(long, default_value_t = 0, value_parser = thread_count)]
+    pub threads: usize,
+    /// Measured shear steps (replaces the scenario's `run.strain`).
+    #[arg(long, value_parser = step_count)]
+    pub steps: Option<u64>,
+    /// Measured shear strain (replaces `run.strain`).
+    #[arg(long, value_parser = strain_value)]
+    pub strain: Option<f64>,
+    /// Continue the run in this folder from its checkpoint (with the
+    /// scenario and plan it was started with, and its thread count
+    /// unless --threads names another; a SCENARIO given too must be the
+    /// same).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
+    pub resume: Option<PathBuf>,
+    /// Neither read nor write the packing cache ($GRAINS_CACHE, else
+    /// $XDG_CACHE_HOME/grains/packings, else ~/.cache/grains/packings):
+    /// compress the packing here.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+/// The arguments of `grains bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// Scenario file (RON); the built-in default when omitted.
+    pub scenario: Option<PathBuf>,
+    /// Timed shear steps.
+    #[arg(long, default_value_t = 20000)]
+    pub steps: u64,
+    /// Worker threads (0 = auto: measured on the first steps, as `run`).
+    #[arg(long, default_value_t = 1, value_parser = thread_count)]
+    pub threads: usize,
+    /// Steps of shear before timing.
+    #[arg(long, default_value_t = 5000)]
+    pub warmup: u64,
+    /// Tile the prepared cell K times along x (N and the width × K) and time that.
+    #[arg(long, default_value_t = 1)]
+    pub width_factor: usize,
+    /// Scaling measurement: time tiled cells for every `--factors` K and `--scale-threads` T.
+    #[arg(long)]
+    pub scale: bool,
+    /// Width factors of `--scale`.
+    #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
+    pub factors: Vec<usize>,
+    /// Thread counts of `--scale`.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    pub scale_threads: Vec<usize>,
+    /// Timed steps of a `--scale` point: max(steps / K, min-steps).
+    #[arg(long, default_value_t = 2000)]
+    pub min_steps: u64,
+    /// Write the `--scale` curve as a PNG plot here.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Write the reports as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Do not schedule the per-set profiler.
+    #[arg(long)]
+    pub no_profile: bool,
+    /// Neither read nor write the packing cache (compress the base cell here).
+    #[arg(long)]
+    pub no_cache: bool,
 }
 
 fn load(path: &Option<PathBuf>) -> Result<LoadedScenario, GrainsError> {
@@ -228,341 +236,379 @@ fn same_run(
 
 fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
     match cli.cmd {
-        Cmd::Check { scenario } => {
-            let l = load(&scenario)?;
-            let sim = Simulation::new(
-                &l,
-                &SimOptions {
-                    threads: 1,
-                    out_dir: None,
-                    registry,
-                },
-            )?;
-            println!("// {} — valid\n{}", l.origin, l.resolved_ron());
-            let d = &l.derived;
-            println!("\nderived:");
-            println!("  t_c (two mean grains)   = {:.6e}", d.tc);
-            println!(
-                "  t_osc = π√(m_eff/k_n)   = {:.6e} (= {:.4} t_c)",
-                d.tosc,
-                d.tosc / d.tc
-            );
-            println!(
-                "  dt                      = {:.6e} (= {:.6} t_c = {:.6} t_osc, from {})",
-                d.dt, d.dt_over_tc, d.dt_over_tosc, d.dt_source
-            );
-            println!(
-                "  dt while compressing    = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
-                d.dt_prepare,
-                d.dt_prepare / d.tc,
-                d.dt_prepare / d.tosc
-            );
-            println!(
-                "  dt stability limit      = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
-                d.dt_limit,
-                d.dt_limit / d.tc,
-                d.dt_limit / d.tosc
-            );
-            println!("  damping ratio ζ         = {:.6}", d.zeta);
-            let st = sim.store();
-            println!(
-                "  grains                  = {} mobile + {} glued in walls",
-                st.n_free,
-                st.len() - st.n_free
-            );
-            if let Some(ss) = &l.scenario.simple_shear {
-                let b = sim.world.resource::<crate::simple_shear::LeBox>();
-                println!("  simple shear            = Lees–Edwards box, no walls");
-                println!(
-                    "  imposed I, γ̇, P         = {}, {:.6e}, {}",
-                    ss.inertial_number, b.gamma_dot, b.pressure
-                );
-                println!("  loose box height        = {:.3}", b.height);
-                println!(
-                    "  box height estimate     = {:.2} (at φ = 0.82)",
-                    d.gap_estimate
-                );
-                println!(
-                    "  height servo            = ḣ/h = (σ_zz − P)/(τ_s (K + P)), τ_s = {:.4e}, |ḣ/h| ≤ {}",
-                    b.servo_time, b.max_strain_rate
-                );
-            } else {
-                println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
-            }
-            println!("  prepare steps (max)     = {}", d.prepare_steps_max);
-            println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
-            println!("\nplugins: {}", sim.plugins.join(", "));
-            println!("scheduled systems, in order:");
-            for s in &sim.systems {
-                println!("  {:<12} {:<40} ({})", s.set, s.system, s.plugin);
-            }
-            Ok(())
-        }
-        Cmd::Run {
-            scenario,
-            out,
-            threads,
-            steps,
-            strain,
-            resume,
-            no_cache,
-        } => {
-            let (l, out, mut sim) = match resume {
-                Some(dir) => {
-                    let path = dir.join(crate::checkpoint::CHECKPOINT_FILE);
-                    let ck = crate::checkpoint::Checkpoint::read(&path)?;
-                    // the scenario given, or the checkpoint's own copy
-                    let l = match &scenario {
-                        Some(p) => LoadedScenario::from_file(p)?,
-                        None => LoadedScenario::from_str(&ck.header.scenario, &ck.header.origin)?,
-                    };
-                    if let Some(done) = completed_run(&dir) {
-                        eprintln!(
-                            "grains: {} is a completed run ({done}); nothing to resume \
-                             (to go further, run a scenario with a longer `run.strain` in \
-                             another folder)",
-                            dir.display()
-                        );
-                        return Ok(());
-                    }
-                    let opts = SimOptions {
-                        threads,
-                        out_dir: Some(dir.clone()),
-                        registry,
-                    };
-                    let mut sim = Simulation::resume_from(&l, &ck, &opts).map_err(|e| match e {
-                        crate::GrainsError::Checkpoint { path: p, message } if p.is_empty() => {
-                            crate::GrainsError::Checkpoint {
-                                path: path.display().to_string(),
-                                message,
-                            }
-                        }
-                        e => e,
-                    })?;
-                    same_run(&dir, &l, &path)?;
-                    // a compression resumed from a checkpoint is not stored
-                    // (its run folder's files span sessions), but says so
-                    sim.use_packing_cache(crate::cache::dir_for(no_cache));
-                    eprintln!(
-                        "grains: resuming {} at step {} ({})",
-                        dir.display(),
-                        ck.header.step,
-                        ck.header.phase
-                    );
-                    if sim.threads != ck.header.threads {
-                        eprintln!(
-                            "grains: on {} threads (the checkpoint's run used {}): the same \
-                             trajectory; Γ̇ above 4096 grains sums in another order (rounding)",
-                            sim.threads, ck.header.threads
-                        );
-                    }
-                    (l, dir, sim)
-                }
-                None => {
-                    let l = load(&scenario)?;
-                    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
-                    let mut sim = Simulation::new(
-                        &l,
-                        &SimOptions {
-                            threads,
-                            out_dir: Some(out.clone()),
-                            registry,
-                        },
-                    )?;
-                    sim.use_packing_cache(crate::cache::dir_for(no_cache));
-                    if let Some(k) = crate::cache::key(&l) {
-                        match sim.packing_cache() {
-                            Some(d) => {
-                                let e = crate::cache::entry_path(d, &k);
-                                eprintln!(
-                                    "grains: packing {} ({})",
-                                    k.hex,
-                                    match crate::cache::lookup(&e, &k) {
-                                        Some((n, true)) => format!(
-                                            "in the cache: {}, {n} compression steps saved",
-                                            e.display()
-                                        ),
-                                        _ =>
-                                            format!("not in the cache {}: compressing", d.display()),
-                                    }
-                                );
-                            }
-                            None => eprintln!(
-                                "grains: packing {} (packing cache off: compressing)",
-                                k.hex
-                            ),
-                        }
-                    }
-                    (l, out, sim)
-                }
-            };
-            // Ctrl-C, SIGTERM and SIGHUP: stop at the next chunk, write the
-            // checkpoint, finish the files, status `interrupted`, exit 128 + N
-            let signals = crate::signals::StopSignals::install();
-            let stop = signals.stop.clone();
-            eprintln!(
-                "grains: {} ({} grains, dt = {:.3e}, {}) -> {}",
-                l.origin,
-                sim.store().n_free,
-                l.derived.dt,
-                if threads == 0 && sim.thread_choice.is_none() && sim.threads > 1 {
-                    format!("threads: 1 or {}, measured on the first steps", sim.threads)
-                } else {
-                    format!("{} threads", sim.threads)
-                },
-                out.display()
-            );
-            let mut reporter = Reporter::new();
-            let meta = sim.run(Some(&out), RunOverrides { steps, strain }, stop, &mut |p| {
-                reporter.update(p)
-            })?;
-            reporter.finish();
-            if let Some(p) = &meta.packing {
-                eprintln!("grains: {}", p.describe());
-            }
-            if let Some(d) = &meta.failure {
-                eprintln!(
-                    "grains: stopped by the watchdog at step {}: {} (outputs kept in {})",
-                    d.step,
-                    d.message,
-                    out.display()
-                );
-                return Err(GrainsError::Halted {
-                    message: d.message.clone(),
-                });
-            }
-            eprintln!(
-                "grains: {} after {} steps, strain {:.3}, {:.1} s, {:.3e} particle-steps/s; outputs in {}",
-                meta.status,
-                meta.steps,
-                meta.strain,
-                meta.wall_seconds,
-                meta.particle_steps_per_second,
-                out.display()
-            );
-            if let Some(c) = &meta.thread_probe {
-                let (probes, on) = meta.thread_probes;
-                eprintln!(
-                    "grains: threads chosen by {probes} probe(s): {} steps on 1 thread, {} on {}; \
-                     the last probe took {:.0} µs per step on 1 thread, {:.0} µs on {} \
-                     (meta.json: thread_probe)",
-                    on[0],
-                    on[1],
-                    c.cores,
-                    1e-3 * c.ns_per_step_one,
-                    1e-3 * c.ns_per_step_all,
-                    c.cores
-                );
-            }
-            if let Some(st) = &meta.steady {
-                if st.steady {
-                    eprintln!(
-                        "grains: steady after a warm-up of strain {:.3} ({} decisions, MSER)",
-                        st.strain, st.windows
-                    );
-                } else {
-                    let drifting: Vec<&str> = st
-                        .last
-                        .iter()
-                        .filter(|c| !c.stationary)
-                        .map(|c| c.name.as_str())
-                        .collect();
-                    eprintln!(
-                        "grains: NOT steady: warm-up reached its cap, strain {:.3}, with {} still \
-                         drifting; measured anyway (meta.json: steady)",
-                        st.strain,
-                        if drifting.is_empty() {
-                            "no quantity".to_string()
-                        } else {
-                            drifting.join(", ")
-                        }
-                    );
-                }
-            }
-            if let Some(m) = meta.walls.and_then(|w| w.measure) {
-                eprintln!(
-                    "grains: walls while measuring: sigma bottom {:.4}, top {:.4}; unloaded {:.2} % and {:.2} % of steps",
-                    m.bottom.sigma_mean,
-                    m.top.sigma_mean,
-                    100.0 * m.bottom.unloaded_fraction,
-                    100.0 * m.top.unloaded_fraction
-                );
-            }
-            if meta.status == "interrupted" {
-                let how = format!(
-                    "checkpoint written; continue with `grains run --resume {}`",
-                    out.display()
-                );
-                if let Some(signal) = signals.caught() {
-                    return Err(GrainsError::Interrupted {
-                        signal,
-                        message: how,
-                    });
-                }
-                eprintln!("grains: {how}");
-            }
-            Ok(())
-        }
+        Cmd::Check { scenario } => check(&scenario, registry),
+        Cmd::Run(a) => run(a, registry),
         Cmd::Study { what } => crate::study::command(what, registry),
         Cmd::Sweep(args) => crate::sweep::command(args, registry),
         Cmd::Theory { what } => crate::theory::command::run(what),
         Cmd::Figure(a) => crate::figure::command(a),
-        Cmd::Bench {
-            scenario,
-            steps,
-            threads,
-            warmup,
-            width_factor,
-            scale,
-            factors,
-            scale_threads,
-            min_steps,
-            plot,
-            json,
-            no_profile,
-            no_cache,
-        } => {
-            let l = load(&scenario)?;
-            let opts = crate::bench::BenchOptions {
-                steps,
-                warmup,
-                threads,
-                width_factor: width_factor.max(1),
-                profile: !no_profile,
-                registry,
-                packing_cache: crate::cache::dir_for(no_cache),
-                ..Default::default()
-            };
-            let io = |e: std::io::Error, p: &PathBuf| GrainsError::Io {
-                message: format!("cannot write: {e}"),
-                path: p.display().to_string(),
-            };
-            if scale {
-                let points =
-                    crate::bench::run_scale(&l, &factors, &scale_threads, &opts, min_steps)?;
-                crate::bench::print_scale_table(&points);
-                if let Some(p) = &plot {
-                    crate::bench::plot_scale(&points, p).map_err(|m| GrainsError::Io {
-                        message: format!("cannot plot: {m}"),
-                        path: p.display().to_string(),
-                    })?;
-                    println!("plot written to {}", p.display());
-                }
-                if let Some(p) = &json {
-                    std::fs::write(p, serde_json::to_string_pretty(&points).unwrap())
-                        .map_err(|e| io(e, p))?;
-                }
-            } else {
-                let r = crate::bench::run_bench(&l, &opts)?;
-                r.print();
-                if let Some(p) = &json {
-                    std::fs::write(p, serde_json::to_string_pretty(&r).unwrap())
-                        .map_err(|e| io(e, p))?;
-                }
+        Cmd::Bench(a) => bench(a, registry),
+    }
+}
+
+/// `grains check`: validate, then print the resolved scenario, the derived
+/// numbers, the plugins and the scheduled systems.
+fn check(scenario: &Option<PathBuf>, registry: PluginRegistry) -> Result<(), GrainsError> {
+    let l = load(scenario)?;
+    let sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 1,
+            out_dir: None,
+            registry,
+        },
+    )?;
+    println!("// {} — valid\n{}", l.origin, l.resolved_ron());
+    let d = &l.derived;
+    println!("\nderived:");
+    println!("  t_c (two mean grains)   = {:.6e}", d.tc);
+    println!(
+        "  t_osc = π√(m_eff/k_n)   = {:.6e} (= {:.4} t_c)",
+        d.tosc,
+        d.tosc / d.tc
+    );
+    println!(
+        "  dt                      = {:.6e} (= {:.6} t_c = {:.6} t_osc, from {})",
+        d.dt, d.dt_over_tc, d.dt_over_tosc, d.dt_source
+    );
+    println!(
+        "  dt while compressing    = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
+        d.dt_prepare,
+        d.dt_prepare / d.tc,
+        d.dt_prepare / d.tosc
+    );
+    println!(
+        "  dt stability limit      = {:.6e} (= {:.4} t_c = {:.4} t_osc)",
+        d.dt_limit,
+        d.dt_limit / d.tc,
+        d.dt_limit / d.tosc
+    );
+    println!("  damping ratio ζ         = {:.6}", d.zeta);
+    let st = sim.store();
+    println!(
+        "  grains                  = {} mobile + {} glued in walls",
+        st.n_free,
+        st.len() - st.n_free
+    );
+    if let Some(ss) = &l.scenario.simple_shear {
+        let b = sim.world.resource::<crate::simple_shear::LeBox>();
+        println!("  simple shear            = Lees–Edwards box, no walls");
+        println!(
+            "  imposed I, γ̇, P         = {}, {:.6e}, {}",
+            ss.inertial_number, b.gamma_dot, b.pressure
+        );
+        println!("  loose box height        = {:.3}", b.height);
+        println!(
+            "  box height estimate     = {:.2} (at φ = 0.82)",
+            d.gap_estimate
+        );
+        println!(
+            "  height servo            = ḣ/h = (σ_zz − P)/(τ_s (K + P)), τ_s = {:.4e}, |ḣ/h| ≤ {}",
+            b.servo_time, b.max_strain_rate
+        );
+    } else {
+        println!("  gap estimate 2H         = {:.2}", d.gap_estimate);
+    }
+    println!("  prepare steps (max)     = {}", d.prepare_steps_max);
+    println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
+    println!("\nplugins: {}", sim.plugins.join(", "));
+    println!("scheduled systems, in order:");
+    for s in &sim.systems {
+        println!("  {:<12} {:<40} ({})", s.set, s.system, s.plugin);
+    }
+    Ok(())
+}
+
+/// `grains run`: a fresh run or a resumed one, then its report.
+fn run(a: RunArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
+    let RunArgs {
+        scenario,
+        out,
+        threads,
+        steps,
+        strain,
+        resume,
+        no_cache,
+    } = a;
+    let (l, out, mut sim) = match resume {
+        Some(dir) => match resumed(&scenario, dir, threads, no_cache, registry)? {
+            Some(r) => r,
+            None => return Ok(()),
+        },
+        None => fresh(&scenario, out, threads, no_cache, registry)?,
+    };
+    // Ctrl-C, SIGTERM and SIGHUP: stop at the next chunk, write the
+    // checkpoint, finish the files, status `interrupted`, exit 128 + N
+    let signals = crate::signals::StopSignals::install();
+    let stop = signals.stop.clone();
+    eprintln!(
+        "grains: {} ({} grains, dt = {:.3e}, {}) -> {}",
+        l.origin,
+        sim.store().n_free,
+        l.derived.dt,
+        if threads == 0 && sim.thread_choice.is_none() && sim.threads > 1 {
+            format!("threads: 1 or {}, measured on the first steps", sim.threads)
+        } else {
+            format!("{} threads", sim.threads)
+        },
+        out.display()
+    );
+    let mut reporter = Reporter::new();
+    let meta = sim.run(Some(&out), RunOverrides { steps, strain }, stop, &mut |p| {
+        reporter.update(p)
+    })?;
+    reporter.finish();
+    report_run(&meta, &out, &signals)
+}
+
+/// The simulation resumed from the checkpoint in `dir` (`None`: the folder
+/// holds a completed run, nothing to resume).
+fn resumed(
+    scenario: &Option<PathBuf>,
+    dir: PathBuf,
+    threads: usize,
+    no_cache: bool,
+    registry: PluginRegistry,
+) -> Result<Option<(LoadedScenario, PathBuf, Simulation)>, GrainsError> {
+    let path = dir.join(crate::checkpoint::CHECKPOINT_FILE);
+    let ck = crate::checkpoint::Checkpoint::read(&path)?;
+    // the scenario given, or the checkpoint's own copy
+    let l = match scenario {
+        Some(p) => LoadedScenario::from_file(p)?,
+        None => LoadedScenario::from_str(&ck.header.scenario, &ck.header.origin)?,
+    };
+    if let Some(done) = completed_run(&dir) {
+        eprintln!(
+            "grains: {} is a completed run ({done}); nothing to resume \
+             (to go further, run a scenario with a longer `run.strain` in \
+             another folder)",
+            dir.display()
+        );
+        return Ok(None);
+    }
+    let opts = SimOptions {
+        threads,
+        out_dir: Some(dir.clone()),
+        registry,
+    };
+    let mut sim = Simulation::resume_from(&l, &ck, &opts).map_err(|e| match e {
+        crate::GrainsError::Checkpoint { path: p, message } if p.is_empty() => {
+            crate::GrainsError::Checkpoint {
+                path: path.display().to_string(),
+                message,
             }
-            Ok(())
+        }
+        e => e,
+    })?;
+    same_run(&dir, &l, &path)?;
+    // a compression resumed from a checkpoint is not stored
+    // (its run folder's files span sessions), but says so
+    sim.use_packing_cache(crate::cache::dir_for(no_cache));
+    eprintln!(
+        "grains: resuming {} at step {} ({})",
+        dir.display(),
+        ck.header.step,
+        ck.header.phase
+    );
+    if sim.threads != ck.header.threads {
+        eprintln!(
+            "grains: on {} threads (the checkpoint's run used {}): the same \
+             trajectory; Γ̇ above 4096 grains sums in another order (rounding)",
+            sim.threads, ck.header.threads
+        );
+    }
+    Ok(Some((l, dir, sim)))
+}
+
+/// A fresh simulation of `scenario` into `out` (default `runs/<name>`),
+/// saying where its packing comes from.
+fn fresh(
+    scenario: &Option<PathBuf>,
+    out: Option<PathBuf>,
+    threads: usize,
+    no_cache: bool,
+    registry: PluginRegistry,
+) -> Result<(LoadedScenario, PathBuf, Simulation), GrainsError> {
+    let l = load(scenario)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&l.scenario.name));
+    let mut sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads,
+            out_dir: Some(out.clone()),
+            registry,
+        },
+    )?;
+    sim.use_packing_cache(crate::cache::dir_for(no_cache));
+    if let Some(k) = crate::cache::key(&l) {
+        match sim.packing_cache() {
+            Some(d) => {
+                let e = crate::cache::entry_path(d, &k);
+                eprintln!(
+                    "grains: packing {} ({})",
+                    k.hex,
+                    match crate::cache::lookup(&e, &k) {
+                        Some((n, true)) =>
+                            format!("in the cache: {}, {n} compression steps saved", e.display()),
+                        _ => format!("not in the cache {}: compressing", d.display()),
+                    }
+                );
+            }
+            None => eprintln!("grains: packing {} (packing cache off: compressing)", k.hex),
         }
     }
+    Ok((l, out, sim))
+}
+
+/// What a finished (or stopped) run tells on the terminal, and its exit:
+/// the watchdog's stop and a signal's interruption are errors.
+fn report_run(
+    meta: &crate::sim::Meta,
+    out: &std::path::Path,
+    signals: &crate::signals::StopSignals,
+) -> Result<(), GrainsError> {
+    if let Some(p) = &meta.packing {
+        eprintln!("grains: {}", p.describe());
+    }
+    if let Some(d) = &meta.failure {
+        eprintln!(
+            "grains: stopped by the watchdog at step {}: {} (outputs kept in {})",
+            d.step,
+            d.message,
+            out.display()
+        );
+        return Err(GrainsError::Halted {
+            message: d.message.clone(),
+        });
+    }
+    eprintln!(
+        "grains: {} after {} steps, strain {:.3}, {:.1} s, {:.3e} particle-steps/s; outputs in {}",
+        meta.status,
+        meta.steps,
+        meta.strain,
+        meta.wall_seconds,
+        meta.particle_steps_per_second,
+        out.display()
+    );
+    if let Some(c) = &meta.thread_probe {
+        let (probes, on) = meta.thread_probes;
+        eprintln!(
+            "grains: threads chosen by {probes} probe(s): {} steps on 1 thread, {} on {}; \
+             the last probe took {:.0} µs per step on 1 thread, {:.0} µs on {} \
+             (meta.json: thread_probe)",
+            on[0],
+            on[1],
+            c.cores,
+            1e-3 * c.ns_per_step_one,
+            1e-3 * c.ns_per_step_all,
+            c.cores
+        );
+    }
+    if let Some(st) = &meta.steady {
+        if st.steady {
+            eprintln!(
+                "grains: steady after a warm-up of strain {:.3} ({} decisions, MSER)",
+                st.strain, st.windows
+            );
+        } else {
+            let drifting: Vec<&str> = st
+                .last
+                .iter()
+                .filter(|c| !c.stationary)
+                .map(|c| c.name.as_str())
+                .collect();
+            eprintln!(
+                "grains: NOT steady: warm-up reached its cap, strain {:.3}, with {} still \
+                 drifting; measured anyway (meta.json: steady)",
+                st.strain,
+                if drifting.is_empty() {
+                    "no quantity".to_string()
+                } else {
+                    drifting.join(", ")
+                }
+            );
+        }
+    }
+    if let Some(m) = meta.walls.as_ref().and_then(|w| w.measure) {
+        eprintln!(
+            "grains: walls while measuring: sigma bottom {:.4}, top {:.4}; unloaded {:.2} % and {:.2} % of steps",
+            m.bottom.sigma_mean,
+            m.top.sigma_mean,
+            100.0 * m.bottom.unloaded_fraction,
+            100.0 * m.top.unloaded_fraction
+        );
+    }
+    if meta.status == "interrupted" {
+        let how = format!(
+            "checkpoint written; continue with `grains run --resume {}`",
+            out.display()
+        );
+        if let Some(signal) = signals.caught() {
+            return Err(GrainsError::Interrupted {
+                signal,
+                message: how,
+            });
+        }
+        eprintln!("grains: {how}");
+    }
+    Ok(())
+}
+
+/// `grains bench`: one timing, or the scaling measurement with its table,
+/// plot and JSON.
+fn bench(a: BenchArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
+    let BenchArgs {
+        scenario,
+        steps,
+        threads,
+        warmup,
+        width_factor,
+        scale,
+        factors,
+        scale_threads,
+        min_steps,
+        plot,
+        json,
+        no_profile,
+        no_cache,
+    } = a;
+    let l = load(&scenario)?;
+    let opts = crate::bench::BenchOptions {
+        steps,
+        warmup,
+        threads,
+        width_factor: width_factor.max(1),
+        profile: !no_profile,
+        registry,
+        packing_cache: crate::cache::dir_for(no_cache),
+        ..Default::default()
+    };
+    let io = |e: std::io::Error, p: &PathBuf| GrainsError::Io {
+        message: format!("cannot write: {e}"),
+        path: p.display().to_string(),
+    };
+    if scale {
+        let points = crate::bench::run_scale(&l, &factors, &scale_threads, &opts, min_steps)?;
+        crate::bench::print_scale_table(&points);
+        if let Some(p) = &plot {
+            crate::bench::plot_scale(&points, p).map_err(|m| GrainsError::Io {
+                message: format!("cannot plot: {m}"),
+                path: p.display().to_string(),
+            })?;
+            println!("plot written to {}", p.display());
+        }
+        if let Some(p) = &json {
+            std::fs::write(p, serde_json::to_string_pretty(&points).unwrap())
+                .map_err(|e| io(e, p))?;
+        }
+    } else {
+        let r = crate::bench::run_bench(&l, &opts)?;
+        r.print();
+        if let Some(p) = &json {
+            std::fs::write(p, serde_json::to_string_pretty(&r).unwrap()).map_err(|e| io(e, p))?;
+        }
+    }
+    Ok(())
 }
 
 /// The terminal's view of a run: one line per phase as it really is —

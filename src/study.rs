@@ -755,17 +755,29 @@ fn profile_sums(p: &Profiles) -> ProfileSums {
     }
 }
 
-/// Run one variant through compression, warm-up and a measurement cut into
-/// `chunks` chunks, and evaluate the observables with their error bars.
-pub fn run_one(
-    base: &LoadedScenario,
-    p: RunParams,
+/// A variant run through compression and warm-up, then measured in
+/// chunks: cumulative snapshots at the chunk boundaries.
+struct Chunked {
+    sim: Simulation,
+    warm: u64,
+    per_chunk: u64,
+    step0: u64,
+    strain0: f64,
+    prof_snap: Vec<ProfileSums>,
+    energy_snap: Vec<crate::observe::energy::EnergyTotals>,
+    strain_snap: Vec<f64>,
+    cs: Vec<(ContactSample, f64)>,
+    shear_seconds: f64,
+}
+
+/// Run the variant `l`: compression, warm-up ending on a sampling step,
+/// fixed profile bins, then `plan.chunks` chunks of measurement with the
+/// sums of each chunk.
+fn run_chunks(
+    l: &LoadedScenario,
     plan: &StudyPlan,
     registry: &PluginRegistry,
-) -> Result<RunResult, GrainsError> {
-    let t0 = Instant::now();
-    let cpu0 = cpu_seconds();
-    let l = variant(base, p, plan)?;
+) -> Result<Chunked, GrainsError> {
     let every = l
         .scenario
         .observables
@@ -847,16 +859,40 @@ pub fn run_one(
         strain_snap.push(sim.clock().strain);
     }
     let shear_seconds = t_shear.elapsed().as_secs_f64();
-    let status = match sim.halted() {
-        Some(d) => format!("failed: {}", d.message),
-        None => "completed".to_string(),
-    };
-    let nc = prof_snap.len() - 1;
-    let strain = strain_snap[nc] - strain0;
-    let chunk_strain = if nc > 0 { strain / nc as f64 } else { 0.0 };
+    Ok(Chunked {
+        sim,
+        warm,
+        per_chunk,
+        step0,
+        strain0,
+        prof_snap,
+        energy_snap,
+        strain_snap,
+        cs,
+        shear_seconds,
+    })
+}
 
-    // time series: μ and Z per chunk
-    let ts: &TimeSeries = sim.timeseries().expect("time series");
+/// μ and Z from the wall time series, per chunk and over the measurement,
+/// and the mean gap.
+struct WallSeries {
+    gap: f64,
+    gaps: Vec<f64>,
+    mu: Measured,
+    z: Measured,
+    mu_chunks: Vec<f64>,
+    z_chunks: Vec<f64>,
+}
+
+/// The [`WallSeries`] of the time-series rows of the `nc` chunks of
+/// `per_chunk` steps after `step0`.
+fn wall_series(
+    ts: &TimeSeries,
+    step0: u64,
+    per_chunk: u64,
+    nc: usize,
+    chunk_strain: f64,
+) -> WallSeries {
     let rows: Vec<_> = ts
         .rows
         .iter()
@@ -890,18 +926,36 @@ pub fn run_one(
     let z_chunks: Vec<f64> = (0..nc).map(|k| z_block(k, k + 1)).collect();
     let mu = measured_by(mu_block(0, nc), nc, chunk_strain, &mu_block);
     let z = measured_by(z_block(0, nc), nc, chunk_strain, &z_block);
-    let cs_sum = |a: usize, b: usize, f: fn(&ContactSample) -> f64| {
-        cs[a..b].iter().map(|c| f(&c.0)).sum::<f64>()
-    };
-    let cs_n = |a: usize, b: usize| cs[a..b].iter().map(|c| c.1).sum::<f64>();
-    let zf_block = |a: usize, b: usize| cs_sum(a, b, |c| c.z_force) / cs_n(a, b);
-    let mub_block =
-        |a: usize, b: usize| (cs_sum(a, b, |c| c.tau) / cs_sum(a, b, |c| c.sigma_bulk)).abs();
-    let z_force = measured_by(zf_block(0, nc), nc, chunk_strain, &zf_block);
-    let mu_bulk = measured_by(mub_block(0, nc), nc, chunk_strain, &mub_block);
+    WallSeries {
+        gap,
+        gaps,
+        mu,
+        z,
+        mu_chunks,
+        z_chunks,
+    }
+}
 
-    // profiles: u(z) per bin and bulk φ per chunk
-    let prof = sim.profiles().expect("profiles");
+/// φ in the bulk and u(z) from the profiles, per chunk and over the
+/// measurement.
+struct ProfileSeries {
+    z_bins: Vec<f64>,
+    bulk_half: f64,
+    phi: Measured,
+    phi_chunks: Vec<f64>,
+    u: Vec<Measured>,
+    u_chunks: Vec<Vec<f64>>,
+}
+
+/// The [`ProfileSeries`] of the cumulative profile sums `prof_snap` at the
+/// boundaries of `nc` chunks.
+fn profile_series(
+    prof: &Profiles,
+    l: &LoadedScenario,
+    prof_snap: &[ProfileSums],
+    nc: usize,
+    chunk_strain: f64,
+) -> ProfileSeries {
     let z_bins = prof.z();
     let bw = prof.bin_width;
     // the same bulk bins in every run of the study (the gap estimate depends
@@ -953,6 +1007,86 @@ pub fn run_one(
             measured_by(ub(0, nc), nc, chunk_strain, &ub)
         })
         .collect();
+    let u_chunks = per
+        .iter()
+        .map(|s| (0..z_bins.len()).map(|b| u_of(s, b)).collect())
+        .collect();
+    ProfileSeries {
+        z_bins,
+        bulk_half,
+        phi,
+        phi_chunks,
+        u,
+        u_chunks,
+    }
+}
+
+/// Run one variant through compression, warm-up and a measurement cut into
+/// `chunks` chunks, and evaluate the observables with their error bars.
+pub fn run_one(
+    base: &LoadedScenario,
+    p: RunParams,
+    plan: &StudyPlan,
+    registry: &PluginRegistry,
+) -> Result<RunResult, GrainsError> {
+    let t0 = Instant::now();
+    let cpu0 = cpu_seconds();
+    let l = variant(base, p, plan)?;
+    let Chunked {
+        sim,
+        warm,
+        per_chunk,
+        step0,
+        strain0,
+        prof_snap,
+        energy_snap,
+        strain_snap,
+        cs,
+        shear_seconds,
+    } = run_chunks(&l, plan, registry)?;
+    let status = match sim.halted() {
+        Some(d) => format!("failed: {}", d.message),
+        None => "completed".to_string(),
+    };
+    let nc = prof_snap.len() - 1;
+    let strain = strain_snap[nc] - strain0;
+    let chunk_strain = if nc > 0 { strain / nc as f64 } else { 0.0 };
+
+    // time series: μ and Z per chunk
+    let ts: &TimeSeries = sim.timeseries().expect("time series");
+    let WallSeries {
+        gap,
+        gaps,
+        mu,
+        z,
+        mu_chunks,
+        z_chunks,
+    } = wall_series(ts, step0, per_chunk, nc, chunk_strain);
+    let cs_sum = |a: usize, b: usize, f: fn(&ContactSample) -> f64| {
+        cs[a..b].iter().map(|c| f(&c.0)).sum::<f64>()
+    };
+    let cs_n = |a: usize, b: usize| cs[a..b].iter().map(|c| c.1).sum::<f64>();
+    let zf_block = |a: usize, b: usize| cs_sum(a, b, |c| c.z_force) / cs_n(a, b);
+    let mub_block =
+        |a: usize, b: usize| (cs_sum(a, b, |c| c.tau) / cs_sum(a, b, |c| c.sigma_bulk)).abs();
+    let z_force = measured_by(zf_block(0, nc), nc, chunk_strain, &zf_block);
+    let mu_bulk = measured_by(mub_block(0, nc), nc, chunk_strain, &mub_block);
+
+    // profiles: u(z) per bin and bulk φ per chunk
+    let ProfileSeries {
+        z_bins,
+        bulk_half,
+        phi,
+        phi_chunks,
+        u,
+        u_chunks,
+    } = profile_series(
+        sim.profiles().expect("profiles"),
+        &l,
+        &prof_snap,
+        nc,
+        chunk_strain,
+    );
 
     // energy closure: signed R/W per block, |R/W| over the measurement
     let closure_block = |a: usize, b: usize| {
@@ -974,10 +1108,7 @@ pub fn run_one(
         mu_bulk: (0..nc).map(|k| mub_block(k, k + 1)).collect(),
         closure: rel,
         gap: gaps,
-        u: per
-            .iter()
-            .map(|s| (0..z_bins.len()).map(|b| u_of(s, b)).collect())
-            .collect(),
+        u: u_chunks,
     };
 
     let er = realised_restitution(&l.scenario, registry)?;

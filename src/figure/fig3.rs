@@ -13,8 +13,10 @@
 use super::data::{Numbers, RunData, write_columns};
 use super::draw::{Panel, PanelKind, Series, Style};
 use super::fig2::{MrRun, analyse_mr, half_height};
+use super::plan::PlannedRun;
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
+use crate::theory::NonLocal;
 use crate::theory::fit::linear_lsq;
 use crate::theory::micro_rheometer::MicroRheometer;
 use std::collections::BTreeMap;
@@ -39,33 +41,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             ));
         }
         let mut numbers = Numbers::default();
-        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 13];
-        for (k, m) in &mr {
-            let r = &runs[*k];
-            let ell_b = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
-            let gb = m.a.gammadot_b;
-            let big_b = gb * (-m.h_b / ell_b).exp();
-            for (c, v) in [
-                r.def.tags.get("a").copied().unwrap_or(f64::NAN),
-                r.def.tags.get("b").copied().unwrap_or(f64::NAN),
-                r.loaded.scenario.walls.speed,
-                m.y_b.v,
-                m.y_m.v,
-                m.y_m.e,
-                m.h_b,
-                gb,
-                m.gammadot_m.v,
-                m.gammadot_m.e,
-                m.gammadot_m.v / gb,
-                m.predicted_ratio(),
-                m.gammadot_m.v / big_b,
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                cols[c].push(v);
-            }
-        }
+        let cols = run_columns(&mr, runs, &chi);
         let header = [
             "series_a",
             "series_b",
@@ -81,167 +57,9 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             "ratio_m_b_theory",
             "ratio_m_B",
         ];
-        let mut pa = Panel {
-            title: "(a) γdot_m/γdot_b: linear in γdot_b".into(),
-            xlabel: "Ym".into(),
-            ylabel: "|γdot_m| / γdot_b".into(),
-            log_y: true,
-            ..Default::default()
-        };
-        let mut pb = Panel {
-            title: "(b) collapse with γdot_B = γdot_b exp(−Hb/ℓ(Yb))".into(),
-            xlabel: "Ym".into(),
-            ylabel: "|γdot_m| / γdot_B".into(),
-            log_y: true,
-            ..Default::default()
-        };
-        let grid: Vec<f64> = (0..=120).map(|k| -0.97 + 1.94 * k as f64 / 120.0).collect();
-        let mut curves = vec![grid.clone()];
-        let mut curve_names = vec!["Y_m".to_string()];
-        for (tag, panel) in [("a", &mut pa), ("b", &mut pb)] {
-            let mut groups: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
-            for (i, (k, _)) in mr.iter().enumerate() {
-                if let Some(g) = runs[*k].def.tags.get(tag) {
-                    groups.entry(*g as i64).or_default().push(i);
-                }
-            }
-            for (c, (g, idx)) in groups.iter().enumerate() {
-                // series means over the runs where the quantity is defined
-                let mean = |f: &dyn Fn(&MrRun) -> f64| {
-                    let v: Vec<f64> = idx
-                        .iter()
-                        .map(|&i| f(&mr[i].1))
-                        .filter(|v| v.is_finite())
-                        .collect();
-                    v.iter().sum::<f64>() / v.len() as f64
-                };
-                let (yb, hb, hm) = (mean(&|m| m.y_b.v), mean(&|m| m.h_b), mean(&|m| m.h_m));
-                let speed = runs[mr[idx[0]].0].loaded.scenario.walls.speed;
-                let y: Vec<f64> = idx.iter().map(|&i| mr[i].1.y_m.v).collect();
-                let (v, e): (Vec<f64>, Vec<f64>) = idx
-                    .iter()
-                    .map(|&i| {
-                        let m = &mr[i].1;
-                        let scale = if tag == "a" {
-                            m.a.gammadot_b
-                        } else {
-                            let l = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
-                            m.a.gammadot_b * (-m.h_b / l).exp()
-                        };
-                        (m.gammadot_m.v.abs() / scale, m.gammadot_m.e / scale)
-                    })
-                    .unzip();
-                let label = if tag == "a" {
-                    format!("V = {speed}, γdot_b ≈ {:.3}", mean(&|m| m.a.gammadot_b))
-                } else {
-                    format!("Hb ≈ {hb:.1} d")
-                };
-                panel.series.push(Series::points(&label, y, v, Some(e), c));
-                let th: Vec<f64> = grid
-                    .iter()
-                    .map(
-                        |&ym| match MicroRheometer::from_yield(&chi, yb, ym, hm, hb) {
-                            Some(m) if tag == "a" => 1.0 / m.ratio(),
-                            Some(m) => m.collapsed_response(),
-                            None => f64::NAN,
-                        },
-                    )
-                    .collect();
-                panel.series.push(Series::line(
-                    if c == 0 { "non-local theory" } else { "" },
-                    grid.clone(),
-                    th.clone(),
-                    Style::Line,
-                    c,
-                ));
-                curves.push(th);
-                curve_names.push(format!("theory_{tag}{g}"));
-            }
-        }
-        // linearity: for each series of panel (a) (one wall speed) the
-        // geometric mean of |γ̇_m|/γ̇_b over the micro-rheometer amplitudes all
-        // series share; the spread is the largest over the smallest
-        let amp_of = |k: usize| {
-            runs[k]
-                .loaded
-                .scenario
-                .forcing
-                .iter()
-                .find_map(|f| match f {
-                    crate::scenario::Forcing::MicroRheometer { amplitude, .. } => {
-                        Some((amplitude * 1e6).round() as i64)
-                    }
-                    _ => None,
-                })
-        };
-        let mut series: BTreeMap<i64, BTreeMap<i64, f64>> = BTreeMap::new();
-        for (k, m) in &mr {
-            if let (Some(g), Some(a)) = (runs[*k].def.tags.get("a"), amp_of(*k)) {
-                series
-                    .entry(*g as i64)
-                    .or_default()
-                    .insert(a, (m.gammadot_m.v / m.a.gammadot_b).abs());
-            }
-        }
-        let common: Vec<i64> = series
-            .values()
-            .next()
-            .map(|f| {
-                f.keys()
-                    .filter(|a| series.values().all(|s| s.contains_key(a)))
-                    .copied()
-                    .collect()
-            })
-            .unwrap_or_default();
-        let gm: Vec<f64> = series
-            .values()
-            .map(|s| (common.iter().map(|a| s[a].ln()).sum::<f64>() / common.len() as f64).exp())
-            .collect();
-        let spread = if gm.len() >= 2 && !common.is_empty() {
-            gm.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                / gm.iter().copied().fold(f64::INFINITY, f64::min)
-        } else {
-            f64::NAN
-        };
-        numbers.put(
-        "linearity_ratio_spread",
-        spread,
-        0.0,
-        "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
-    );
-        numbers.put("linearity_amplitudes", common.len() as f64, 0.0, "");
-        // exponential dependence on 1 − |Y_m|
-        let rows: Vec<_> = (0..cols[0].len())
-            .filter(|&i| cols[10][i].abs() > 0.0 && cols[4][i].abs() < 1.0 && cols[9][i] > 0.0)
-            .map(|i| {
-                let r = cols[10][i].abs();
-                let e = cols[9][i] / cols[7][i];
-                (vec![1.0, 1.0 - cols[4][i].abs()], r.ln(), Some(e / r))
-            })
-            .collect();
-        if let Some(f) = linear_lsq(&rows) {
-            numbers.put(
-                "log_slope_vs_1_minus_Ym",
-                f.params[1],
-                f.error(1),
-                "d ln|gammadot_m/gammadot_b| / d(1 - |Y_m|) over all runs",
-            );
-        }
-        let (mut s2, mut n) = (0.0, 0.0);
-        for (((&r, &t), &em), &gb) in cols[10].iter().zip(&cols[11]).zip(&cols[9]).zip(&cols[7]) {
-            let e = em / gb;
-            if r.is_finite() && t.is_finite() && e > 0.0 {
-                s2 += ((r - t) / e).powi(2);
-                n += 1.0;
-            }
-        }
-        numbers.put(
-            "theory_chi2_per_run",
-            s2 / n,
-            0.0,
-            "(ratio - theory)^2/err^2",
-        );
-        numbers.put("runs_used", n, 0.0, "");
+        let (pa, pb, curves, curve_names) = series_panels(&mr, runs, &chi);
+        linearity(&mr, runs, &mut numbers);
+        theory_numbers(&cols, &mut numbers);
         let csv = dir.join("fig3.csv");
         write_columns(
             &csv,
@@ -267,4 +85,214 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             outcomes,
         )
     })
+}
+
+/// The table of the runs: one column per header entry of `fig3.csv`.
+fn run_columns(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal) -> Vec<Vec<f64>> {
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 13];
+    for (k, m) in mr {
+        let r = &runs[*k];
+        let ell_b = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
+        let gb = m.a.gammadot_b;
+        let big_b = gb * (-m.h_b / ell_b).exp();
+        for (c, v) in [
+            r.def.tags.get("a").copied().unwrap_or(f64::NAN),
+            r.def.tags.get("b").copied().unwrap_or(f64::NAN),
+            r.loaded.scenario.walls.speed,
+            m.y_b.v,
+            m.y_m.v,
+            m.y_m.e,
+            m.h_b,
+            gb,
+            m.gammadot_m.v,
+            m.gammadot_m.e,
+            m.gammadot_m.v / gb,
+            m.predicted_ratio(),
+            m.gammadot_m.v / big_b,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            cols[c].push(v);
+        }
+    }
+    cols
+}
+
+/// Panels (a) and (b): each series of runs (tag `a` or `b`) with its
+/// theory line; and the theory curves over the Y_m grid with their names.
+fn series_panels(
+    mr: &[(usize, MrRun)],
+    runs: &[PlannedRun],
+    chi: &NonLocal,
+) -> (Panel, Panel, Vec<Vec<f64>>, Vec<String>) {
+    let mut pa = Panel {
+        title: "(a) γdot_m/γdot_b: linear in γdot_b".into(),
+        xlabel: "Ym".into(),
+        ylabel: "|γdot_m| / γdot_b".into(),
+        log_y: true,
+        ..Default::default()
+    };
+    let mut pb = Panel {
+        title: "(b) collapse with γdot_B = γdot_b exp(−Hb/ℓ(Yb))".into(),
+        xlabel: "Ym".into(),
+        ylabel: "|γdot_m| / γdot_B".into(),
+        log_y: true,
+        ..Default::default()
+    };
+    let grid: Vec<f64> = (0..=120).map(|k| -0.97 + 1.94 * k as f64 / 120.0).collect();
+    let mut curves = vec![grid.clone()];
+    let mut curve_names = vec!["Y_m".to_string()];
+    for (tag, panel) in [("a", &mut pa), ("b", &mut pb)] {
+        let mut groups: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
+        for (i, (k, _)) in mr.iter().enumerate() {
+            if let Some(g) = runs[*k].def.tags.get(tag) {
+                groups.entry(*g as i64).or_default().push(i);
+            }
+        }
+        for (c, (g, idx)) in groups.iter().enumerate() {
+            // series means over the runs where the quantity is defined
+            let mean = |f: &dyn Fn(&MrRun) -> f64| {
+                let v: Vec<f64> = idx
+                    .iter()
+                    .map(|&i| f(&mr[i].1))
+                    .filter(|v| v.is_finite())
+                    .collect();
+                v.iter().sum::<f64>() / v.len() as f64
+            };
+            let (yb, hb, hm) = (mean(&|m| m.y_b.v), mean(&|m| m.h_b), mean(&|m| m.h_m));
+            let speed = runs[mr[idx[0]].0].loaded.scenario.walls.speed;
+            let y: Vec<f64> = idx.iter().map(|&i| mr[i].1.y_m.v).collect();
+            let (v, e): (Vec<f64>, Vec<f64>) = idx
+                .iter()
+                .map(|&i| {
+                    let m = &mr[i].1;
+                    let scale = if tag == "a" {
+                        m.a.gammadot_b
+                    } else {
+                        let l = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
+                        m.a.gammadot_b * (-m.h_b / l).exp()
+                    };
+                    (m.gammadot_m.v.abs() / scale, m.gammadot_m.e / scale)
+                })
+                .unzip();
+            let label = if tag == "a" {
+                format!("V = {speed}, γdot_b ≈ {:.3}", mean(&|m| m.a.gammadot_b))
+            } else {
+                format!("Hb ≈ {hb:.1} d")
+            };
+            panel.series.push(Series::points(&label, y, v, Some(e), c));
+            let th: Vec<f64> = grid
+                .iter()
+                .map(
+                    |&ym| match MicroRheometer::from_yield(chi, yb, ym, hm, hb) {
+                        Some(m) if tag == "a" => 1.0 / m.ratio(),
+                        Some(m) => m.collapsed_response(),
+                        None => f64::NAN,
+                    },
+                )
+                .collect();
+            panel.series.push(Series::line(
+                if c == 0 { "non-local theory" } else { "" },
+                grid.clone(),
+                th.clone(),
+                Style::Line,
+                c,
+            ));
+            curves.push(th);
+            curve_names.push(format!("theory_{tag}{g}"));
+        }
+    }
+    (pa, pb, curves, curve_names)
+}
+
+/// Linearity: for each series of panel (a) (one wall speed) the geometric
+/// mean of |γ̇_m|/γ̇_b over the micro-rheometer amplitudes all series
+/// share; the spread is the largest over the smallest.
+fn linearity(mr: &[(usize, MrRun)], runs: &[PlannedRun], numbers: &mut Numbers) {
+    let amp_of = |k: usize| {
+        runs[k]
+            .loaded
+            .scenario
+            .forcing
+            .iter()
+            .find_map(|f| match f {
+                crate::scenario::Forcing::MicroRheometer { amplitude, .. } => {
+                    Some((amplitude * 1e6).round() as i64)
+                }
+                _ => None,
+            })
+    };
+    let mut series: BTreeMap<i64, BTreeMap<i64, f64>> = BTreeMap::new();
+    for (k, m) in mr {
+        if let (Some(g), Some(a)) = (runs[*k].def.tags.get("a"), amp_of(*k)) {
+            series
+                .entry(*g as i64)
+                .or_default()
+                .insert(a, (m.gammadot_m.v / m.a.gammadot_b).abs());
+        }
+    }
+    let common: Vec<i64> = series
+        .values()
+        .next()
+        .map(|f| {
+            f.keys()
+                .filter(|a| series.values().all(|s| s.contains_key(a)))
+                .copied()
+                .collect()
+        })
+        .unwrap_or_default();
+    let gm: Vec<f64> = series
+        .values()
+        .map(|s| (common.iter().map(|a| s[a].ln()).sum::<f64>() / common.len() as f64).exp())
+        .collect();
+    let spread = if gm.len() >= 2 && !common.is_empty() {
+        gm.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            / gm.iter().copied().fold(f64::INFINITY, f64::min)
+    } else {
+        f64::NAN
+    };
+    numbers.put(
+    "linearity_ratio_spread",
+    spread,
+    0.0,
+    "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
+);
+    numbers.put("linearity_amplitudes", common.len() as f64, 0.0, "");
+}
+
+/// The exponential dependence on 1 − |Y_m| and the theory's χ² per run,
+/// from the table's columns.
+fn theory_numbers(cols: &[Vec<f64>], numbers: &mut Numbers) {
+    let rows: Vec<_> = (0..cols[0].len())
+        .filter(|&i| cols[10][i].abs() > 0.0 && cols[4][i].abs() < 1.0 && cols[9][i] > 0.0)
+        .map(|i| {
+            let r = cols[10][i].abs();
+            let e = cols[9][i] / cols[7][i];
+            (vec![1.0, 1.0 - cols[4][i].abs()], r.ln(), Some(e / r))
+        })
+        .collect();
+    if let Some(f) = linear_lsq(&rows) {
+        numbers.put(
+            "log_slope_vs_1_minus_Ym",
+            f.params[1],
+            f.error(1),
+            "d ln|gammadot_m/gammadot_b| / d(1 - |Y_m|) over all runs",
+        );
+    }
+    let (mut s2, mut n) = (0.0, 0.0);
+    for (((&r, &t), &em), &gb) in cols[10].iter().zip(&cols[11]).zip(&cols[9]).zip(&cols[7]) {
+        let e = em / gb;
+        if r.is_finite() && t.is_finite() && e > 0.0 {
+            s2 += ((r - t) / e).powi(2);
+            n += 1.0;
+        }
+    }
+    numbers.put(
+        "theory_chi2_per_run",
+        s2 / n,
+        0.0,
+        "(ratio - theory)^2/err^2",
+    );
+    numbers.put("runs_used", n, 0.0, "");
 }

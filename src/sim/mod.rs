@@ -349,47 +349,9 @@ impl Simulation {
         opts: &SimOptions,
         resuming: bool,
     ) -> Result<Self, GrainsError> {
-        let s = &loaded.scenario;
-        let d = &loaded.derived;
         // a second back, against the coarser clock of file times
         let created = std::time::SystemTime::now() - std::time::Duration::from_secs(1);
-        let mut world = World::new();
-        let params = ContactParams::new(
-            s.contact.stiffness * s.walls.pressure,
-            s.contact.tangential_ratio,
-            s.contact.friction,
-            s.contact.restitution,
-        )
-        .map_err(|m| GrainsError::Invalid {
-            origin: loaded.origin.clone(),
-            field: "contact.restitution".into(),
-            position: loaded.position_of("contact.restitution"),
-            message: m,
-        })?;
-        let store = GrainStore::new(s.cell.width, grains, wall_z.unwrap_or([0.0, 0.0]));
-        let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
-        for (k, g) in grains.iter().enumerate() {
-            let e = world.spawn(Grain { id: k as u32 }).id();
-            if g.body != FREE {
-                if let Some(w) = wall_entities {
-                    world.entity_mut(e).insert(Glued {
-                        wall: w[(g.body - 1) as usize],
-                    });
-                }
-            }
-        }
-        world.insert_resource(store);
-        world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
-        world.insert_resource(params);
-        // a shear cell compresses first, at the compression's dt
-        world.insert_resource(Clock::new(if wall_z.is_some() {
-            d.dt_prepare
-        } else {
-            d.dt
-        }));
-        world.insert_resource(crate::observe::PairForceLog::default());
-        world.insert_resource(RunState::default());
-        spawn_zones(&mut world, s);
+        let mut world = initial_world(loaded, grains, wall_z)?;
         // the run's own progress is kept like any plugin's state
         let mut persisted = Vec::new();
         {
@@ -409,83 +371,22 @@ impl Simulation {
                 path: dir.display().to_string(),
             })?;
         }
-        let mut plugins = plugins_for(s, wall_z.is_some());
-        plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
-        if wall_z.is_some() {
-            plugins.push(Box::new(StrainPlugin));
-        }
-        let n_builtin = plugins.len();
-        for (i, ps) in s.plugins.iter().enumerate() {
-            let f = opts
-                .registry
-                .get(&ps.name)
-                .ok_or_else(|| GrainsError::UnknownPlugin {
-                    origin: loaded.origin.clone(),
-                    name: ps.name.clone(),
-                    known: opts.registry.names(),
-                })?;
-            let p = f(&ps.params)
-                .map_err(|e| crate::plugin::param_error(&loaded.origin, &loaded.source, i, &e))?;
-            plugins.push(p);
-        }
-
-        let mut schedule = step_schedule();
-        let mut systems = Vec::new();
-        let mut names = Vec::new();
-        for (k, p) in plugins.iter().enumerate() {
-            let world_has_energy =
-                world.contains_resource::<crate::observe::energy::EnergyBudget>();
-            let mut b = SimBuilder {
-                world: &mut world,
-                scenario: s,
-                derived: d,
-                out_dir: opts.out_dir.clone(),
-                resuming,
-                persisted: &mut persisted,
-                schedule: &mut schedule,
-                systems: &mut systems,
-                current_plugin: p.name(),
-                origin: &loaded.origin,
-                source: &loaded.source,
-                plugin_index: k.checked_sub(n_builtin),
-                energy_budget: world_has_energy,
-            };
-            p.build(&mut b)?;
-            names.push(p.name());
-        }
-        // list systems in execution order
-        systems.sort_by_key(|si| {
-            StepSet::ALL
-                .iter()
-                .position(|x| format!("{x:?}") == si.set)
-                .unwrap_or(99)
-        });
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let (threads, probe) = match opts.threads {
-            // auto on one core: nothing to measure
-            0 if cores == 1 => (1, None),
-            // auto: both pools run the first steps in turn, the faster keeps the run
-            0 => (
-                cores,
-                Some(ThreadProbe::new(cores).map_err(|e| GrainsError::Io {
-                    message: format!("cannot start a one-thread pool: {e}"),
-                    path: String::new(),
-                })?),
-            ),
-            t => (t, None),
-        };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| GrainsError::Io {
-                message: format!("cannot start {threads} threads: {e}"),
-                path: String::new(),
-            })?;
+        let (plugins, n_builtin) = plugins_of(loaded, wall_z.is_some(), &opts.registry)?;
+        let built = build_plugins(
+            &plugins,
+            n_builtin,
+            &mut world,
+            loaded,
+            opts,
+            resuming,
+            &mut persisted,
+        )?;
+        let (pool, threads, probe) = thread_pool(opts.threads)?;
         let mut sim = Simulation {
             world,
-            schedule,
-            systems,
-            plugins: names,
+            schedule: built.schedule,
+            systems: built.systems,
+            plugins: built.names,
             built: plugins,
             pool,
             loaded: loaded.clone(),
@@ -1535,6 +1436,171 @@ impl Simulation {
         };
         Ok((ps.report(), info))
     }
+}
+
+/// The world of a new simulation before its plugins: contact parameters,
+/// grain store and entities, walls, neighbour list, clock, zones.
+fn initial_world(
+    loaded: &LoadedScenario,
+    grains: &[GrainInit],
+    wall_z: Option<[f64; 2]>,
+) -> Result<World, GrainsError> {
+    let s = &loaded.scenario;
+    let d = &loaded.derived;
+    let mut world = World::new();
+    let params = ContactParams::new(
+        s.contact.stiffness * s.walls.pressure,
+        s.contact.tangential_ratio,
+        s.contact.friction,
+        s.contact.restitution,
+    )
+    .map_err(|m| GrainsError::Invalid {
+        origin: loaded.origin.clone(),
+        field: "contact.restitution".into(),
+        position: loaded.position_of("contact.restitution"),
+        message: m,
+    })?;
+    let store = GrainStore::new(s.cell.width, grains, wall_z.unwrap_or([0.0, 0.0]));
+    let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
+    for (k, g) in grains.iter().enumerate() {
+        let e = world.spawn(Grain { id: k as u32 }).id();
+        if g.body != FREE {
+            if let Some(w) = wall_entities {
+                world.entity_mut(e).insert(Glued {
+                    wall: w[(g.body - 1) as usize],
+                });
+            }
+        }
+    }
+    world.insert_resource(store);
+    world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
+    world.insert_resource(params);
+    // a shear cell compresses first, at the compression's dt
+    world.insert_resource(Clock::new(if wall_z.is_some() {
+        d.dt_prepare
+    } else {
+        d.dt
+    }));
+    world.insert_resource(crate::observe::PairForceLog::default());
+    world.insert_resource(RunState::default());
+    spawn_zones(&mut world, s);
+    Ok(world)
+}
+
+/// The plugins of a scenario in build order, and how many are built in:
+/// the table's, the watchdog, the strain of a walled cell, then those the
+/// scenario names from the registry.
+fn plugins_of(
+    loaded: &LoadedScenario,
+    walls: bool,
+    registry: &PluginRegistry,
+) -> Result<(Vec<Box<dyn SimPlugin>>, usize), GrainsError> {
+    let s = &loaded.scenario;
+    let mut plugins = plugins_for(s, walls);
+    plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
+    if walls {
+        plugins.push(Box::new(StrainPlugin));
+    }
+    let n_builtin = plugins.len();
+    for (i, ps) in s.plugins.iter().enumerate() {
+        let f = registry
+            .get(&ps.name)
+            .ok_or_else(|| GrainsError::UnknownPlugin {
+                origin: loaded.origin.clone(),
+                name: ps.name.clone(),
+                known: registry.names(),
+            })?;
+        let p = f(&ps.params)
+            .map_err(|e| crate::plugin::param_error(&loaded.origin, &loaded.source, i, &e))?;
+        plugins.push(p);
+    }
+
+    Ok((plugins, n_builtin))
+}
+
+/// What building the plugins made: the step schedule, its systems in
+/// execution order, the plugins' names.
+struct Built {
+    schedule: Schedule,
+    systems: Vec<SystemInfo>,
+    names: Vec<String>,
+}
+
+/// Build every plugin into the world and a new step schedule.
+fn build_plugins(
+    plugins: &[Box<dyn SimPlugin>],
+    n_builtin: usize,
+    world: &mut World,
+    loaded: &LoadedScenario,
+    opts: &SimOptions,
+    resuming: bool,
+    persisted: &mut Vec<Persisted>,
+) -> Result<Built, GrainsError> {
+    let s = &loaded.scenario;
+    let d = &loaded.derived;
+    let mut schedule = step_schedule();
+    let mut systems = Vec::new();
+    let mut names = Vec::new();
+    for (k, p) in plugins.iter().enumerate() {
+        let world_has_energy = world.contains_resource::<crate::observe::energy::EnergyBudget>();
+        let mut b = SimBuilder {
+            world: &mut *world,
+            scenario: s,
+            derived: d,
+            out_dir: opts.out_dir.clone(),
+            resuming,
+            persisted: &mut *persisted,
+            schedule: &mut schedule,
+            systems: &mut systems,
+            current_plugin: p.name(),
+            origin: &loaded.origin,
+            source: &loaded.source,
+            plugin_index: k.checked_sub(n_builtin),
+            energy_budget: world_has_energy,
+        };
+        p.build(&mut b)?;
+        names.push(p.name());
+    }
+    // list systems in execution order
+    systems.sort_by_key(|si| {
+        StepSet::ALL
+            .iter()
+            .position(|x| format!("{x:?}") == si.set)
+            .unwrap_or(99)
+    });
+    Ok(Built {
+        schedule,
+        systems,
+        names,
+    })
+}
+
+/// The thread pool of a run for `--threads` (0: auto, with its probe).
+fn thread_pool(
+    requested: usize,
+) -> Result<(rayon::ThreadPool, usize, Option<ThreadProbe>), GrainsError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (threads, probe) = match requested {
+        // auto on one core: nothing to measure
+        0 if cores == 1 => (1, None),
+        // auto: both pools run the first steps in turn, the faster keeps the run
+        0 => (
+            cores,
+            Some(ThreadProbe::new(cores).map_err(|e| GrainsError::Io {
+                message: format!("cannot start a one-thread pool: {e}"),
+                path: String::new(),
+            })?),
+        ),
+        t => (t, None),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| GrainsError::Io {
+            message: format!("cannot start {threads} threads: {e}"),
+            path: String::new(),
+        })?;
+    Ok((pool, threads, probe))
 }
 
 /// Write `meta.json` into the run folder `out_dir` (nothing without one).

@@ -328,11 +328,8 @@ pub fn from_str(
         .from_str(src)
         .map_err(|e| GrainsError::from_ron(e, origin))?;
     let at = |field: &str| crate::scenario::locate_field(src, field);
-    let invalid = |field: &str, position: Position, message: String| GrainsError::Invalid {
-        origin: origin.to_string(),
-        field: field.to_string(),
-        position,
-        message,
+    let invalid = |field: &str, position: Position, message: String| {
+        invalid_at(origin, field, position, message)
     };
     let name = file
         .name
@@ -354,64 +351,8 @@ pub fn from_str(
         }
     };
 
-    let entries = |list: &[(&RawValue, &RawValue)], what: &str, lists: bool| {
-        let mut out: Vec<Entry> = Vec::new();
-        for (i, (k, v)) in list.iter().enumerate() {
-            let key = raw(src, k);
-            let field: String = k.trim().into_rust().map_err(|_| {
-                invalid(
-                    &format!("{what}[{i}]"),
-                    key.position,
-                    format!(
-                        "expected a field path in quotes, e.g. (\"walls.speed\", ...), got `{}`",
-                        key.text
-                    ),
-                )
-            })?;
-            if let Err(m) = fields::parse_path(&field) {
-                return Err(invalid(&field, key.position, m));
-            }
-            let list_raw = raw(src, v);
-            let values = if lists {
-                let items: Vec<&RawValue> = v.trim().into_rust().map_err(|_| {
-                    invalid(
-                        &field,
-                        list_raw.position,
-                        format!(
-                            "`vary` needs a list of values, e.g. [0.1, 0.2], got `{}`",
-                            list_raw.text
-                        ),
-                    )
-                })?;
-                if items.is_empty() {
-                    return Err(invalid(
-                        &field,
-                        list_raw.position,
-                        "the list of values is empty".into(),
-                    ));
-                }
-                items.iter().map(|r| raw(src, r)).collect()
-            } else {
-                vec![raw(src, v)]
-            };
-            if out.iter().any(|e| e.field == field) {
-                return Err(invalid(
-                    &field,
-                    key.position,
-                    format!("appears twice in `{what}`"),
-                ));
-            }
-            out.push(Entry {
-                field,
-                field_pos: key.position,
-                values,
-                list_pos: list_raw.position,
-            });
-        }
-        Ok(out)
-    };
-    let vary = entries(&file.vary, "vary", true)?;
-    let set = entries(&file.set, "set", false)?;
+    let vary = entries(src, origin, &file.vary, "vary", true)?;
+    let set = entries(src, origin, &file.set, "set", false)?;
     for s in &set {
         if let Some(v) = vary.iter().find(|v| v.field == s.field) {
             return Err(invalid(
@@ -421,9 +362,130 @@ pub fn from_str(
             ));
         }
     }
+    let combos = combinations(origin, file.combine, &vary)?;
+    let labels = point_labels(&vary, &combos);
 
-    // the combinations, as an index into each vary list
-    let combos: Vec<Vec<usize>> = match file.combine {
+    let base_text = base.resolved_ron();
+    // `set` is common to every point: apply it once
+    let mut common = base_text;
+    for s in &set {
+        let v = &s.values[0];
+        common = apply(&common, &s.field, &v.text).map_err(|e| {
+            let pos = match e {
+                ApplyError::Path(_) => s.field_pos,
+                ApplyError::Type(_) => v.position,
+            };
+            invalid(&s.field, pos, e.message(&v.text))
+        })?;
+    }
+    let ctx = PointContext {
+        src,
+        origin,
+        name: &name,
+        common: &common,
+        vary: &vary,
+        set: &set,
+    };
+    let mut points = Vec::with_capacity(combos.len());
+    for (c, label) in combos.iter().zip(labels) {
+        points.push(ctx.point(c, label)?);
+    }
+    Ok(Sweep {
+        name,
+        points,
+        origin: origin.to_string(),
+        source: Some(src.to_string()),
+    })
+}
+
+/// A bad-input error of a sweep file `origin` on `field` at `position`.
+fn invalid_at(origin: &str, field: &str, position: Position, message: String) -> GrainsError {
+    GrainsError::Invalid {
+        origin: origin.to_string(),
+        field: field.to_string(),
+        position,
+        message,
+    }
+}
+
+/// The `vary` (`lists`: each value a list) or `set` entries of a sweep
+/// file, each field path checked and named once.
+fn entries(
+    src: &str,
+    origin: &str,
+    list: &[(&RawValue, &RawValue)],
+    what: &str,
+    lists: bool,
+) -> Result<Vec<Entry>, GrainsError> {
+    let invalid = |field: &str, position: Position, message: String| {
+        invalid_at(origin, field, position, message)
+    };
+    let mut out: Vec<Entry> = Vec::new();
+    for (i, (k, v)) in list.iter().enumerate() {
+        let key = raw(src, k);
+        let field: String = k.trim().into_rust().map_err(|_| {
+            invalid(
+                &format!("{what}[{i}]"),
+                key.position,
+                format!(
+                    "expected a field path in quotes, e.g. (\"walls.speed\", ...), got `{}`",
+                    key.text
+                ),
+            )
+        })?;
+        if let Err(m) = fields::parse_path(&field) {
+            return Err(invalid(&field, key.position, m));
+        }
+        let list_raw = raw(src, v);
+        let values = if lists {
+            let items: Vec<&RawValue> = v.trim().into_rust().map_err(|_| {
+                invalid(
+                    &field,
+                    list_raw.position,
+                    format!(
+                        "`vary` needs a list of values, e.g. [0.1, 0.2], got `{}`",
+                        list_raw.text
+                    ),
+                )
+            })?;
+            if items.is_empty() {
+                return Err(invalid(
+                    &field,
+                    list_raw.position,
+                    "the list of values is empty".into(),
+                ));
+            }
+            items.iter().map(|r| raw(src, r)).collect()
+        } else {
+            vec![raw(src, v)]
+        };
+        if out.iter().any(|e| e.field == field) {
+            return Err(invalid(
+                &field,
+                key.position,
+                format!("appears twice in `{what}`"),
+            ));
+        }
+        out.push(Entry {
+            field,
+            field_pos: key.position,
+            values,
+            list_pos: list_raw.position,
+        });
+    }
+    Ok(out)
+}
+
+/// The points of a sweep, as an index into each `vary` list.
+fn combinations(
+    origin: &str,
+    combine: Combine,
+    vary: &[Entry],
+) -> Result<Vec<Vec<usize>>, GrainsError> {
+    let invalid = |field: &str, position: Position, message: String| {
+        invalid_at(origin, field, position, message)
+    };
+    Ok(match combine {
         Combine::Zip => {
             let n = vary.first().map_or(1, |e| e.values.len());
             if let Some(e) = vary.iter().find(|e| e.values.len() != n) {
@@ -442,7 +504,7 @@ pub fn from_str(
         }
         Combine::Product => {
             let mut c: Vec<Vec<usize>> = vec![vec![]];
-            for e in &vary {
+            for e in vary {
                 c = c
                     .into_iter()
                     .flat_map(|p| {
@@ -456,9 +518,12 @@ pub fn from_str(
             }
             c
         }
-    };
+    })
+}
 
-    // labels, unique
+/// The points' labels (`field=value_…`, `base` without `vary`), made
+/// unique by a suffix.
+fn point_labels(vary: &[Entry], combos: &[Vec<usize>]) -> Vec<String> {
     let fields_: Vec<String> = vary.iter().map(|e| e.field.clone()).collect();
     let short = short_names(&fields_);
     let mut labels: Vec<String> = combos
@@ -486,29 +551,43 @@ pub fn from_str(
             labels[i] = format!("{}-{i}", labels[i]);
         }
     }
+    labels
+}
 
-    let base_text = base.resolved_ron();
-    // `set` is common to every point: apply it once
-    let mut common = base_text;
-    for s in &set {
-        let v = &s.values[0];
-        common = apply(&common, &s.field, &v.text).map_err(|e| {
-            let pos = match e {
-                ApplyError::Path(_) => s.field_pos,
-                ApplyError::Type(_) => v.position,
-            };
-            invalid(&s.field, pos, e.message(&v.text))
-        })?;
-    }
-    let mut points = Vec::with_capacity(combos.len());
-    for (c, label) in combos.iter().zip(labels) {
+/// What every point of a sweep is made from.
+struct PointContext<'a> {
+    src: &'a str,
+    origin: &'a str,
+    name: &'a str,
+    common: &'a str,
+    vary: &'a [Entry],
+    set: &'a [Entry],
+}
+
+impl PointContext<'_> {
+    /// The point of combination `c`: the common text with its `vary`
+    /// values, loaded and validated; an error names the value that made
+    /// the point invalid.
+    fn point(&self, c: &[usize], label: String) -> Result<SweepPoint, GrainsError> {
+        let (src, origin, name, common, vary, set) = (
+            self.src,
+            self.origin,
+            self.name,
+            self.common,
+            self.vary,
+            self.set,
+        );
+        let at = |field: &str| crate::scenario::locate_field(src, field);
+        let invalid = |field: &str, position: Position, message: String| {
+            invalid_at(origin, field, position, message)
+        };
         // a RON string, escaped
         let point_name = ron::to_string(&format!("{name}_{label}")).expect("a string serialises");
         let mut text =
             if set.iter().any(|s| s.field == "name") || vary.iter().any(|v| v.field == "name") {
-                common.clone()
+                common.to_string()
             } else {
-                apply(&common, "name", &point_name).unwrap_or_else(|_| common.clone())
+                apply(common, "name", &point_name).unwrap_or_else(|_| common.to_string())
             };
         let mut assignments = Vec::new();
         for (e, &k) in vary.iter().zip(c) {
@@ -561,18 +640,12 @@ pub fn from_str(
                 invalid(&f, pos, format!("{what}: {message}"))
             }
         })?;
-        points.push(SweepPoint {
+        Ok(SweepPoint {
             label,
             assignments,
             scenario,
-        });
+        })
     }
-    Ok(Sweep {
-        name,
-        points,
-        origin: origin.to_string(),
-        source: Some(src.to_string()),
-    })
 }
 
 /// The `grains sweep` command (see [`crate::cli`]).
