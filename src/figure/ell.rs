@@ -22,7 +22,7 @@ use crate::error::GrainsError;
 use crate::observe::fits::POOR_CHI2_DOF;
 use crate::observe::rheology::buffer_geometry;
 use crate::theory::NonLocal;
-use crate::theory::fit::{fit_chi, linear_lsq};
+use crate::theory::fit::{ChiFit, Fitted, fit_chi, linear_lsq};
 
 /// Distance from the walls' grain centre lines left out of the analysis.
 pub const MARGIN: f64 = 2.0;
@@ -114,164 +114,8 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 pts.push((y_b.v, ell, ell_e));
             }
         }
-        let fp: Vec<(f64, f64, Option<f64>)> =
-            pts.iter().map(|&(y, l, e)| (y, l, Some(e))).collect();
-        let lin = fit_chi(&fp, false);
-        let quad = if fp.len() >= 4 {
-            fit_chi(&fp, true)
-        } else {
-            None
-        };
-        // free exponent: ln ℓ = c + β ln(1 − Y_b)
-        let expo = linear_lsq(
-            &pts.iter()
-                .map(|&(y, l, e)| (vec![1.0, (1.0 - y).ln()], l.ln(), Some(e / l)))
-                .collect::<Vec<_>>(),
-        );
-        let mut used = NonLocal::linear(f64::NAN);
-        if let Some(l) = &lin {
-            numbers.put(
-                "nu",
-                l.chi.nu,
-                l.nu_err,
-                "chi = nu kappa: ell = d sqrt(nu) (1 - Y_b)^(-1/2)",
-            );
-            numbers.put("nu_chi2_dof", l.chi2_dof, 0.0, "");
-            used = l.chi;
-        }
-        if let Some(q) = &quad {
-            numbers.put(
-                "quad_nu",
-                q.chi.nu,
-                q.nu_err,
-                "chi = nu kappa + nu2 kappa|kappa|",
-            );
-            numbers.put("quad_nu2", q.chi.nu2, q.nu2_err, "");
-            numbers.put("quad_chi2_dof", q.chi2_dof, 0.0, "");
-            if q.chi.nu2.abs() > 2.0 * q.nu2_err && q.chi.relaxation_length(0.0).is_some() {
-                used = q.chi;
-            }
-        }
-        if let Some(f) = &expo {
-            numbers.put(
-                "exponent",
-                f.params[1],
-                f.error(1),
-                "ell ~ (1 - Y_b)^exponent (paper: -1/2)",
-            );
-        }
-        numbers.put(
-            "poor_ell_fits",
-            poor as f64,
-            0.0,
-            "runs whose relaxation fit has chi2/dof > 3",
-        );
-        numbers.put(
-            "points",
-            pts.len() as f64,
-            0.0,
-            "(Y_b, ell) pairs below yield",
-        );
-        numbers.put("nu_used", used.nu, 0.0, "the chi used by fig2 and fig3");
-        numbers.put("nu2_used", used.nu2, 0.0, "");
-        let mut y_grid = Vec::new();
-        let (ylo, yhi) = pts
-            .iter()
-            .fold((1.0f64, -1.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
-        for k in 0..=100 {
-            let y = (ylo - 0.1).max(-0.99)
-                + ((yhi + 0.04).min(0.995) - (ylo - 0.1).max(-0.99)) * k as f64 / 100.0;
-            y_grid.push(y);
-        }
-        let mut panel = Panel {
-            title: "Relaxation length against the bulk yield parameter".into(),
-            xlabel: "Yb".into(),
-            ylabel: "ℓ / d".into(),
-            ..Default::default()
-        };
-        let mut log_panel = Panel {
-            title: "log–log: slope −1/2 expected".into(),
-            xlabel: "1 − Yb".into(),
-            ylabel: "ℓ / d".into(),
-            log_x: true,
-            log_y: true,
-            ..Default::default()
-        };
-        let (py, pl, pe): (Vec<f64>, Vec<f64>, Vec<f64>) = (
-            pts.iter().map(|p| p.0).collect(),
-            pts.iter().map(|p| p.1).collect(),
-            pts.iter().map(|p| p.2).collect(),
-        );
-        panel.series.push(Series::points(
-            "simulation",
-            py.clone(),
-            pl.clone(),
-            Some(pe.clone()),
-            0,
-        ));
-        log_panel.series.push(Series::points(
-            "simulation",
-            py.iter().map(|y| 1.0 - y).collect(),
-            pl,
-            Some(pe),
-            0,
-        ));
-        let mut csv_lines = vec![y_grid.clone()];
-        let mut header = vec!["Y"];
-        if let Some(l) = &lin {
-            let v: Vec<f64> = y_grid
-                .iter()
-                .map(|&y| l.chi.relaxation_length_near_yield(y))
-                .collect();
-            let label = format!("d√ν |1−Yb|^(−1/2), ν = {:.2} ± {:.2}", l.chi.nu, l.nu_err);
-            panel.series.push(Series::line(
-                &label,
-                y_grid.clone(),
-                v.clone(),
-                Style::Line,
-                1,
-            ));
-            log_panel.series.push(Series::line(
-                &label,
-                y_grid.iter().map(|y| 1.0 - y).collect(),
-                v.clone(),
-                Style::Line,
-                1,
-            ));
-            csv_lines.push(v);
-            header.push("ell_nu_limit");
-        }
-        if let Some(q) = &quad {
-            let v: Vec<f64> = y_grid
-                .iter()
-                .map(|&y| q.chi.relaxation_length(y).unwrap_or(f64::NAN))
-                .collect();
-            panel.series.push(Series::line(
-                &format!(
-                    "calibrated χ: ν = {:.2}, ν2 = {:.2} ± {:.2}",
-                    q.chi.nu, q.chi.nu2, q.nu2_err
-                ),
-                y_grid.clone(),
-                v.clone(),
-                Style::Dashed,
-                2,
-            ));
-            csv_lines.push(v);
-            header.push("ell_calibrated_chi");
-        }
-        if let Some(f) = &expo {
-            let (c, b) = (f.params[0], f.params[1]);
-            log_panel.series.push(Series::line(
-                &format!("free fit: exponent {:.2} ± {:.2}", b, f.error(1)),
-                y_grid.iter().map(|y| 1.0 - y).collect(),
-                y_grid
-                    .iter()
-                    .map(|y| (c + b * (1.0 - y).ln()).exp())
-                    .collect(),
-                Style::Dashed,
-                3,
-            ));
-        }
+        let fits = chi_fits(&pts, poor, &mut numbers);
+        let (panel, log_panel, csv_lines, header) = ell_panels(&pts, &fits);
         let csv = dir.join("ell.csv");
         write_columns(
             &csv,
@@ -304,4 +148,185 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             outcomes,
         )
     })
+}
+
+/// The fits of ℓ(Y_b): the linear χ (ν), the quadratic one (ν, ν₂, from
+/// four points), the free exponent of 1 − Y_b.
+struct ChiFits {
+    lin: Option<ChiFit>,
+    quad: Option<ChiFit>,
+    expo: Option<Fitted>,
+}
+
+/// The [`ChiFits`] of the (Y_b, ℓ, error) points below yield, and their
+/// numbers (with the χ that fig2 and fig3 use, and the count of `poor` fits).
+fn chi_fits(pts: &[(f64, f64, f64)], poor: usize, numbers: &mut Numbers) -> ChiFits {
+    let fp: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|&(y, l, e)| (y, l, Some(e))).collect();
+    let lin = fit_chi(&fp, false);
+    let quad = if fp.len() >= 4 {
+        fit_chi(&fp, true)
+    } else {
+        None
+    };
+    // free exponent: ln ℓ = c + β ln(1 − Y_b)
+    let expo = linear_lsq(
+        &pts.iter()
+            .map(|&(y, l, e)| (vec![1.0, (1.0 - y).ln()], l.ln(), Some(e / l)))
+            .collect::<Vec<_>>(),
+    );
+    let mut used = NonLocal::linear(f64::NAN);
+    if let Some(l) = &lin {
+        numbers.put(
+            "nu",
+            l.chi.nu,
+            l.nu_err,
+            "chi = nu kappa: ell = d sqrt(nu) (1 - Y_b)^(-1/2)",
+        );
+        numbers.put("nu_chi2_dof", l.chi2_dof, 0.0, "");
+        used = l.chi;
+    }
+    if let Some(q) = &quad {
+        numbers.put(
+            "quad_nu",
+            q.chi.nu,
+            q.nu_err,
+            "chi = nu kappa + nu2 kappa|kappa|",
+        );
+        numbers.put("quad_nu2", q.chi.nu2, q.nu2_err, "");
+        numbers.put("quad_chi2_dof", q.chi2_dof, 0.0, "");
+        if q.chi.nu2.abs() > 2.0 * q.nu2_err && q.chi.relaxation_length(0.0).is_some() {
+            used = q.chi;
+        }
+    }
+    if let Some(f) = &expo {
+        numbers.put(
+            "exponent",
+            f.params[1],
+            f.error(1),
+            "ell ~ (1 - Y_b)^exponent (paper: -1/2)",
+        );
+    }
+    numbers.put(
+        "poor_ell_fits",
+        poor as f64,
+        0.0,
+        "runs whose relaxation fit has chi2/dof > 3",
+    );
+    numbers.put(
+        "points",
+        pts.len() as f64,
+        0.0,
+        "(Y_b, ell) pairs below yield",
+    );
+    numbers.put("nu_used", used.nu, 0.0, "the chi used by fig2 and fig3");
+    numbers.put("nu2_used", used.nu2, 0.0, "");
+    ChiFits { lin, quad, expo }
+}
+
+/// The two panels (ℓ against Y_b, and log–log against 1 − Y_b) with the
+/// points and the fitted curves, and the theory curves' columns and header.
+fn ell_panels(
+    pts: &[(f64, f64, f64)],
+    fits: &ChiFits,
+) -> (Panel, Panel, Vec<Vec<f64>>, Vec<&'static str>) {
+    let ChiFits { lin, quad, expo } = fits;
+    let mut y_grid = Vec::new();
+    let (ylo, yhi) = pts
+        .iter()
+        .fold((1.0f64, -1.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    for k in 0..=100 {
+        let y = (ylo - 0.1).max(-0.99)
+            + ((yhi + 0.04).min(0.995) - (ylo - 0.1).max(-0.99)) * k as f64 / 100.0;
+        y_grid.push(y);
+    }
+    let mut panel = Panel {
+        title: "Relaxation length against the bulk yield parameter".into(),
+        xlabel: "Yb".into(),
+        ylabel: "ℓ / d".into(),
+        ..Default::default()
+    };
+    let mut log_panel = Panel {
+        title: "log–log: slope −1/2 expected".into(),
+        xlabel: "1 − Yb".into(),
+        ylabel: "ℓ / d".into(),
+        log_x: true,
+        log_y: true,
+        ..Default::default()
+    };
+    let (py, pl, pe): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+        pts.iter().map(|p| p.0).collect(),
+        pts.iter().map(|p| p.1).collect(),
+        pts.iter().map(|p| p.2).collect(),
+    );
+    panel.series.push(Series::points(
+        "simulation",
+        py.clone(),
+        pl.clone(),
+        Some(pe.clone()),
+        0,
+    ));
+    log_panel.series.push(Series::points(
+        "simulation",
+        py.iter().map(|y| 1.0 - y).collect(),
+        pl,
+        Some(pe),
+        0,
+    ));
+    let mut csv_lines = vec![y_grid.clone()];
+    let mut header = vec!["Y"];
+    if let Some(l) = &lin {
+        let v: Vec<f64> = y_grid
+            .iter()
+            .map(|&y| l.chi.relaxation_length_near_yield(y))
+            .collect();
+        let label = format!("d√ν |1−Yb|^(−1/2), ν = {:.2} ± {:.2}", l.chi.nu, l.nu_err);
+        panel.series.push(Series::line(
+            &label,
+            y_grid.clone(),
+            v.clone(),
+            Style::Line,
+            1,
+        ));
+        log_panel.series.push(Series::line(
+            &label,
+            y_grid.iter().map(|y| 1.0 - y).collect(),
+            v.clone(),
+            Style::Line,
+            1,
+        ));
+        csv_lines.push(v);
+        header.push("ell_nu_limit");
+    }
+    if let Some(q) = &quad {
+        let v: Vec<f64> = y_grid
+            .iter()
+            .map(|&y| q.chi.relaxation_length(y).unwrap_or(f64::NAN))
+            .collect();
+        panel.series.push(Series::line(
+            &format!(
+                "calibrated χ: ν = {:.2}, ν2 = {:.2} ± {:.2}",
+                q.chi.nu, q.chi.nu2, q.nu2_err
+            ),
+            y_grid.clone(),
+            v.clone(),
+            Style::Dashed,
+            2,
+        ));
+        csv_lines.push(v);
+        header.push("ell_calibrated_chi");
+    }
+    if let Some(f) = &expo {
+        let (c, b) = (f.params[0], f.params[1]);
+        log_panel.series.push(Series::line(
+            &format!("free fit: exponent {:.2} ± {:.2}", b, f.error(1)),
+            y_grid.iter().map(|y| 1.0 - y).collect(),
+            y_grid
+                .iter()
+                .map(|y| (c + b * (1.0 - y).ln()).exp())
+                .collect(),
+            Style::Dashed,
+            3,
+        ));
+    }
+    (panel, log_panel, csv_lines, header)
 }
