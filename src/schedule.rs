@@ -90,10 +90,10 @@ impl SetTimes {
 /// The timestamp system placed before set `K` (K = 7: after the last set).
 fn set_timer<const K: usize>(mut t: ResMut<SetTimes>) {
     let now = Instant::now();
-    if K > 0 {
-        if let Some(last) = t.last {
-            t.nanos[K - 1] += (now - last).as_nanos() as u64;
-        }
+    if K > 0
+        && let Some(last) = t.last
+    {
+        t.nanos[K - 1] += (now - last).as_nanos() as u64;
     }
     if K == 7 {
         t.steps += 1;

@@ -1464,12 +1464,12 @@ fn initial_world(
     let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
     for (k, g) in grains.iter().enumerate() {
         let e = world.spawn(Grain { id: k as u32 }).id();
-        if g.body != FREE {
-            if let Some(w) = wall_entities {
-                world.entity_mut(e).insert(Glued {
-                    wall: w[(g.body - 1) as usize],
-                });
-            }
+        if g.body != FREE
+            && let Some(w) = wall_entities
+        {
+            world.entity_mut(e).insert(Glued {
+                wall: w[(g.body - 1) as usize],
+            });
         }
     }
     world.insert_resource(store);
