@@ -55,7 +55,14 @@ fn a_run_folder_deleted_during_the_run_is_not_completed() {
         assert!(child.try_wait().unwrap().is_none(), "the run ended first");
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
-    std::fs::remove_dir_all(&out).unwrap();
+    // the run may create a file between the listing and the removal
+    // (ENOTEMPTY): delete again until the folder is gone
+    let mut tries = 0;
+    while let Err(e) = std::fs::remove_dir_all(&out) {
+        tries += 1;
+        assert!(tries < 1000, "cannot delete the run folder: {e}");
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
