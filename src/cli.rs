@@ -52,76 +52,76 @@ enum Cmd {
 
 /// The arguments of `grains run`.
 #[derive(clap::Args)]
-pub struct RunArgs {
+struct RunArgs {
     /// Scenario file (RON).
-    pub scenario: Option<PathBuf>,
+    scenario: Option<PathBuf>,
     /// Run folder (default: runs/<scenario name>).
     #[arg(long)]
-    pub out: Option<PathBuf>,
+    out: Option<PathBuf>,
     /// Worker threads (0 = auto: one thread or all cores, whichever runs
     /// the first steps faster; the result is the same for any count).
     #[arg(long, default_value_t = 0, value_parser = thread_count)]
-    pub threads: usize,
+    threads: usize,
     /// Measured shear steps (replaces the scenario's `run.strain`).
     #[arg(long, value_parser = step_count)]
-    pub steps: Option<u64>,
+    steps: Option<u64>,
     /// Measured shear strain (replaces `run.strain`).
     #[arg(long, value_parser = strain_value)]
-    pub strain: Option<f64>,
+    strain: Option<f64>,
     /// Continue the run in this folder from its checkpoint (with the
     /// scenario and plan it was started with, and its thread count
     /// unless --threads names another; a SCENARIO given too must be the
     /// same).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "steps", "strain"])]
-    pub resume: Option<PathBuf>,
+    resume: Option<PathBuf>,
     /// Neither read nor write the packing cache ($GRAINS_CACHE, else
     /// $XDG_CACHE_HOME/grains/packings, else ~/.cache/grains/packings):
     /// compress the packing here.
     #[arg(long)]
-    pub no_cache: bool,
+    no_cache: bool,
 }
 
 /// The arguments of `grains bench`.
 #[derive(clap::Args)]
-pub struct BenchArgs {
+struct BenchArgs {
     /// Scenario file (RON); the built-in default when omitted.
-    pub scenario: Option<PathBuf>,
+    scenario: Option<PathBuf>,
     /// Timed shear steps.
     #[arg(long, default_value_t = 20000)]
-    pub steps: u64,
+    steps: u64,
     /// Worker threads (0 = auto: measured on the first steps, as `run`).
     #[arg(long, default_value_t = 1, value_parser = thread_count)]
-    pub threads: usize,
+    threads: usize,
     /// Steps of shear before timing.
     #[arg(long, default_value_t = 5000)]
-    pub warmup: u64,
+    warmup: u64,
     /// Tile the prepared cell K times along x (N and the width × K) and time that.
     #[arg(long, default_value_t = 1)]
-    pub width_factor: usize,
+    width_factor: usize,
     /// Scaling measurement: time tiled cells for every `--factors` K and `--scale-threads` T.
     #[arg(long)]
-    pub scale: bool,
+    scale: bool,
     /// Width factors of `--scale`.
     #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
-    pub factors: Vec<usize>,
+    factors: Vec<usize>,
     /// Thread counts of `--scale`.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
-    pub scale_threads: Vec<usize>,
+    scale_threads: Vec<usize>,
     /// Timed steps of a `--scale` point: max(steps / K, min-steps).
     #[arg(long, default_value_t = 2000)]
-    pub min_steps: u64,
+    min_steps: u64,
     /// Write the `--scale` curve as a PNG plot here.
     #[arg(long)]
-    pub plot: Option<PathBuf>,
+    plot: Option<PathBuf>,
     /// Write the reports as JSON here.
     #[arg(long)]
-    pub json: Option<PathBuf>,
+    json: Option<PathBuf>,
     /// Do not schedule the per-set profiler.
     #[arg(long)]
-    pub no_profile: bool,
+    no_profile: bool,
     /// Neither read nor write the packing cache (compress the base cell here).
     #[arg(long)]
-    pub no_cache: bool,
+    no_cache: bool,
 }
 
 fn load(path: &Option<PathBuf>) -> Result<LoadedScenario, GrainsError> {
