@@ -2,19 +2,25 @@
 //! schedule) and running it through its phases: compression, warm-up,
 //! measurement.
 
+mod simple_shear;
+
 use crate::broad_phase::NeighborList;
 use crate::checkpoint::{CHECKPOINT_FILE, Checkpoint, Header, Persisted};
 use crate::clock::{Clock, Phase};
 use crate::contact::ContactParams;
-use crate::core_plugins::{Glued, Grain, plugins_for, spawn_walls, spawn_zones};
+use crate::core_plugins::plugins_for;
 use crate::error::GrainsError;
+use crate::forcing::spawn_zones;
 use crate::observe::{Profiles, TimeSeries};
-use crate::plugin::{PluginRegistry, SimBuilder, SimPlugin, SystemInfo};
+use crate::plugin::{PluginRegistry, RunEnd, SimBuilder, SimFinish, SimPlugin, SystemInfo};
+pub use crate::prepare::{PrepState, PrepareReport};
 use crate::scenario::LoadedScenario;
 use crate::schedule::{StepSet, step_schedule};
 use crate::store::{FREE, GrainInit, GrainStore};
+use crate::store::{Glued, Grain};
 use crate::thread_probe::{Slot, ThreadChoice, ThreadProbe};
 use crate::walls::{ServoTarget, WallBody};
+use crate::walls::{StrainPlugin, spawn_walls};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -44,6 +50,8 @@ pub struct Simulation {
     pub systems: Vec<SystemInfo>,
     /// The plugins built, in order.
     pub plugins: Vec<String>,
+    /// The plugins themselves, for their [`SimPlugin::finish`].
+    built: Vec<Box<dyn SimPlugin>>,
     pool: rayon::ThreadPool,
     /// The scenario.
     pub loaded: LoadedScenario,
@@ -61,19 +69,6 @@ pub struct Simulation {
     /// When the simulation was built: the run folder's files modified since
     /// then are the run's own (what a cached packing carries).
     created: std::time::SystemTime,
-}
-
-/// Result of the compression phase.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct PrepareReport {
-    /// Steps taken.
-    pub steps: u64,
-    /// Whether the gap became steady before `max_prepare_time`.
-    pub converged: bool,
-    /// The gap at the end.
-    pub gap: f64,
-    /// Mean wall stress over the last time unit.
-    pub sigma_mean: f64,
 }
 
 /// What a finished (or interrupted) run reports.
@@ -176,57 +171,6 @@ pub enum Stage {
     Measure,
     /// Every phase done.
     Done,
-}
-
-/// Progress of the compression, kept across calls (and checkpoints).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PrepState {
-    /// Steps taken.
-    pub done: u64,
-    /// Steps taken in the current chunk (one time unit).
-    pub chunk_done: u64,
-    /// Length of the current chunk.
-    pub chunk_len: u64,
-    /// The gap at the end of the previous chunk (NaN before the first).
-    pub last_gap: f64,
-    /// Whether the top wall is still a piston.
-    pub piston: bool,
-    /// Whether the gap became steady.
-    pub converged: bool,
-    /// The gap at the end of the last chunk.
-    pub gap: f64,
-    /// The mean wall stress over the last chunk.
-    pub sigma_mean: f64,
-    /// Whether the compression is over (converged or out of steps).
-    pub finished: bool,
-}
-
-impl Default for PrepState {
-    fn default() -> Self {
-        Self {
-            done: 0,
-            chunk_done: 0,
-            chunk_len: 0,
-            last_gap: f64::NAN,
-            piston: true,
-            converged: false,
-            gap: 0.0,
-            sigma_mean: 0.0,
-            finished: false,
-        }
-    }
-}
-
-impl PrepState {
-    /// The report of the compression so far.
-    pub fn report(&self) -> PrepareReport {
-        PrepareReport {
-            steps: self.done,
-            converged: self.converged,
-            gap: self.gap,
-            sigma_mean: self.sigma_mean,
-        }
-    }
 }
 
 /// Where a run is: its stage, the compression's progress, the shear plan
@@ -351,7 +295,7 @@ impl Simulation {
     /// The shear cell of a scenario: loose start between the two walls.
     pub fn new(loaded: &LoadedScenario, opts: &SimOptions) -> Result<Self, GrainsError> {
         if loaded.scenario.simple_shear.is_some() {
-            return crate::simple_shear::build(loaded, opts, false);
+            return Self::simple_shear(loaded, opts, false);
         }
         let p = crate::prepare::shear_cell(&loaded.scenario);
         Self::assemble(loaded, &p.grains, Some(p.wall_z), opts, false)
@@ -384,7 +328,7 @@ impl Simulation {
     /// accumulating into [`crate::bench::SetTimes`]. A simulation that never
     /// calls this schedules nothing extra.
     pub fn enable_profiler(&mut self) {
-        crate::bench::add_set_timers(&mut self.world, &mut self.schedule);
+        crate::schedule::add_set_timers(&mut self.world, &mut self.schedule);
     }
 
     /// A wall-less box holding `grains` for a simple-shear scenario (see
@@ -405,47 +349,9 @@ impl Simulation {
         opts: &SimOptions,
         resuming: bool,
     ) -> Result<Self, GrainsError> {
-        let s = &loaded.scenario;
-        let d = &loaded.derived;
         // a second back, against the coarser clock of file times
         let created = std::time::SystemTime::now() - std::time::Duration::from_secs(1);
-        let mut world = World::new();
-        let params = ContactParams::new(
-            s.contact.stiffness * s.walls.pressure,
-            s.contact.tangential_ratio,
-            s.contact.friction,
-            s.contact.restitution,
-        )
-        .map_err(|m| GrainsError::Invalid {
-            origin: loaded.origin.clone(),
-            field: "contact.restitution".into(),
-            position: loaded.position_of("contact.restitution"),
-            message: m,
-        })?;
-        let store = GrainStore::new(s.cell.width, grains, wall_z.unwrap_or([0.0, 0.0]));
-        let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
-        for (k, g) in grains.iter().enumerate() {
-            let e = world.spawn(Grain { id: k as u32 }).id();
-            if g.body != FREE {
-                if let Some(w) = wall_entities {
-                    world.entity_mut(e).insert(Glued {
-                        wall: w[(g.body - 1) as usize],
-                    });
-                }
-            }
-        }
-        world.insert_resource(store);
-        world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
-        world.insert_resource(params);
-        // a shear cell compresses first, at the compression's dt
-        world.insert_resource(Clock::new(if wall_z.is_some() {
-            d.dt_prepare
-        } else {
-            d.dt
-        }));
-        world.insert_resource(crate::observe::PairForceLog::default());
-        world.insert_resource(RunState::default());
-        spawn_zones(&mut world, s);
+        let mut world = initial_world(loaded, grains, wall_z)?;
         // the run's own progress is kept like any plugin's state
         let mut persisted = Vec::new();
         {
@@ -465,80 +371,23 @@ impl Simulation {
                 path: dir.display().to_string(),
             })?;
         }
-        let mut plugins = plugins_for(s, wall_z.is_some());
-        plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
-        if wall_z.is_some() {
-            plugins.push(Box::new(StrainPlugin));
-        }
-        let n_builtin = plugins.len();
-        for (i, ps) in s.plugins.iter().enumerate() {
-            let f = opts
-                .registry
-                .get(&ps.name)
-                .ok_or_else(|| GrainsError::UnknownPlugin {
-                    origin: loaded.origin.clone(),
-                    name: ps.name.clone(),
-                    known: opts.registry.names(),
-                })?;
-            let p = f(&ps.params)
-                .map_err(|e| crate::plugin::param_error(&loaded.origin, &loaded.source, i, &e))?;
-            plugins.push(p);
-        }
-
-        let mut schedule = step_schedule();
-        let mut systems = Vec::new();
-        let mut names = Vec::new();
-        for (k, p) in plugins.iter().enumerate() {
-            let mut b = SimBuilder {
-                world: &mut world,
-                scenario: s,
-                derived: d,
-                out_dir: opts.out_dir.clone(),
-                resuming,
-                persisted: &mut persisted,
-                schedule: &mut schedule,
-                systems: &mut systems,
-                current_plugin: p.name(),
-                origin: &loaded.origin,
-                source: &loaded.source,
-                plugin_index: k.checked_sub(n_builtin),
-            };
-            p.build(&mut b)?;
-            names.push(p.name());
-        }
-        // list systems in execution order
-        systems.sort_by_key(|si| {
-            StepSet::ALL
-                .iter()
-                .position(|x| format!("{x:?}") == si.set)
-                .unwrap_or(99)
-        });
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let (threads, probe) = match opts.threads {
-            // auto on one core: nothing to measure
-            0 if cores == 1 => (1, None),
-            // auto: both pools run the first steps in turn, the faster keeps the run
-            0 => (
-                cores,
-                Some(ThreadProbe::new(cores).map_err(|e| GrainsError::Io {
-                    message: format!("cannot start a one-thread pool: {e}"),
-                    path: String::new(),
-                })?),
-            ),
-            t => (t, None),
-        };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| GrainsError::Io {
-                message: format!("cannot start {threads} threads: {e}"),
-                path: String::new(),
-            })?;
+        let (plugins, n_builtin) = plugins_of(loaded, wall_z.is_some(), &opts.registry)?;
+        let built = build_plugins(
+            &plugins,
+            n_builtin,
+            &mut world,
+            loaded,
+            opts,
+            resuming,
+            &mut persisted,
+        )?;
+        let (pool, threads, probe) = thread_pool(opts.threads)?;
         let mut sim = Simulation {
             world,
-            schedule,
-            systems,
-            plugins: names,
+            schedule: built.schedule,
+            systems: built.systems,
+            plugins: built.names,
+            built: plugins,
             pool,
             loaded: loaded.clone(),
             threads,
@@ -904,13 +753,45 @@ impl Simulation {
         progress: &mut dyn FnMut(Progress),
         stop_at_step: Option<u64>,
     ) -> Result<Meta, GrainsError> {
-        if self.loaded.scenario.simple_shear.is_some() {
-            return self.run_simple_shear(out_dir, ov, stop, progress, stop_at_step);
-        }
-        assert!(self.has_walls, "run() needs a shear cell");
+        assert!(
+            self.has_walls || self.loaded.scenario.simple_shear.is_some(),
+            "run() needs a shear cell or a simple-shear box"
+        );
         let t0 = Instant::now();
+        let before = self.world.resource::<RunState>().wall_seconds;
+        let wall = move || before + t0.elapsed().as_secs_f64();
+        let mut rs = self.begin_session(out_dir, ov, &wall)?;
+        let interrupted =
+            match self.run_stages(&mut rs, out_dir, &stop, progress, stop_at_step, &wall) {
+                Ok(i) => i,
+                Err(e) => {
+                    // the run ends here all the same: the plugins write what
+                    // they hold; the error that stopped it is the one told
+                    let _ = self.finish(out_dir, RunEnd::Failed);
+                    return Err(e);
+                }
+            };
+        let end = if self.halted().is_some() {
+            RunEnd::Failed
+        } else if interrupted {
+            RunEnd::Interrupted
+        } else {
+            RunEnd::Completed
+        };
+        self.end_session(rs, out_dir, end, &wall)
+    }
+
+    /// The start of a session of [`Self::run_until`]: a fresh run's packing
+    /// from the cache, the overrides of the first session, `scenario.ron`
+    /// and a `running` `meta.json`.
+    fn begin_session(
+        &mut self,
+        out_dir: Option<&Path>,
+        ov: RunOverrides,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<RunState, GrainsError> {
         let mut rs = self.world.resource::<RunState>().clone();
-        if rs.sessions == 0 && rs.stage == Stage::Prepare && rs.prep.done == 0 {
+        if self.has_walls && rs.sessions == 0 && rs.stage == Stage::Prepare && rs.prep.done == 0 {
             // a fresh run: its packing may be in the cache
             if let Some((prep, info)) = self.take_cached_packing(out_dir)? {
                 rs.prep = prep;
@@ -921,19 +802,6 @@ impl Simulation {
             rs.overrides = ov;
         }
         rs.sessions += 1;
-        let before = rs.wall_seconds;
-        let wall = move || before + t0.elapsed().as_secs_f64();
-        let write_meta = |m: &Meta| -> Result<(), GrainsError> {
-            if let Some(d) = out_dir {
-                let p = d.join("meta.json");
-                crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap())
-                    .map_err(|e| GrainsError::Io {
-                        message: format!("cannot write: {e}"),
-                        path: p.display().to_string(),
-                    })?;
-            }
-            Ok(())
-        };
         if let Some(d) = out_dir {
             let p = d.join("scenario.ron");
             std::fs::write(&p, self.loaded.resolved_ron()).map_err(|e| GrainsError::Io {
@@ -941,24 +809,44 @@ impl Simulation {
                 path: p.display().to_string(),
             })?;
         }
+        if !self.has_walls && rs.stage == Stage::Prepare {
+            // a simple-shear box shears from its first step
+            self.plan_simple_shear(&mut rs);
+        }
         self.world.insert_resource(rs.clone());
-        write_meta(&self.meta("running", rs.prepare.clone(), rs.shear_steps, wall()))?;
+        write_meta(
+            out_dir,
+            &self.meta("running", rs.prepare.clone(), rs.shear_steps, wall()),
+        )?;
+        Ok(rs)
+    }
+
+    /// The stages of [`Self::run_until`] as a state machine, in chunks of
+    /// at most 500 steps, a checkpoint every `run.checkpoint_every` steps;
+    /// true when the run was interrupted (its checkpoint written).
+    fn run_stages(
+        &mut self,
+        rs: &mut RunState,
+        out_dir: Option<&Path>,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+        stop_at_step: Option<u64>,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<bool, GrainsError> {
         let every = self.loaded.scenario.run.checkpoint_every.max(1);
         let chunk = 500u64;
-        let mut interrupted = false;
         loop {
             if self.halted().is_some() || rs.stage == Stage::Done {
-                break;
+                return Ok(false);
             }
             let step = self.clock().step;
             if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
-                interrupted = true;
                 if let Some(d) = out_dir {
                     rs.wall_seconds = wall();
                     self.world.insert_resource(rs.clone());
                     self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
                 }
-                break;
+                return Ok(true);
             }
             let mut budget = chunk;
             if out_dir.is_some() {
@@ -968,95 +856,12 @@ impl Simulation {
                 budget = budget.min(s - step);
             }
             match rs.stage {
-                Stage::Prepare => {
-                    if !rs.prep.finished {
-                        self.prepare_advance(&mut rs.prep, budget, progress);
-                    }
-                    if rs.prep.finished && self.halted().is_none() {
-                        if rs.packing.is_none() {
-                            // the end of the compression, before the walls move
-                            rs.packing = self.store_packing(out_dir, &rs.prep, rs.sessions == 1);
-                        }
-                        rs.prepare = Some(rs.prep.report());
-                        self.world.insert_resource(rs.clone());
-                        write_meta(&self.meta("running", rs.prepare.clone(), 0, wall()))?;
-                        self.start_shear();
-                        let r = self.loaded.scenario.run.clone();
-                        let strain = r.strain;
-                        rs.warm_steps = match &r.steady {
-                            Some(st) => {
-                                let (cap, window) = (
-                                    self.steps_for_strain(st.max_warmup_strain),
-                                    self.steps_for_strain(st.window_strain),
-                                );
-                                let step = self.clock().step;
-                                self.world
-                                    .resource_mut::<crate::steady::SteadyState>()
-                                    .start(step, window);
-                                cap
-                            }
-                            None => self.steps_for_strain(r.warmup_strain),
-                        };
-                        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
-                            (Some(n), _) => n,
-                            (None, Some(s)) => self.steps_for_strain(s),
-                            (None, None) => self.steps_for_strain(strain),
-                        };
-                        rs.stage = Stage::Warmup;
-                        rs.stage_done = 0;
-                    }
-                }
+                Stage::Prepare => self.prepare_stage(rs, budget, out_dir, progress, wall)?,
                 Stage::Warmup | Stage::Measure => {
-                    let (phase, total) = if rs.stage == Stage::Warmup {
-                        (Phase::Warmup, rs.warm_steps)
-                    } else {
-                        (Phase::Measure, rs.measure_steps)
-                    };
-                    let verdict = (rs.stage == Stage::Warmup)
-                        .then(|| self.world.get_resource::<crate::steady::SteadyState>())
-                        .flatten()
-                        .map(|st| {
-                            st.verdict.clone().or_else(|| {
-                                // a cell that does not shear (V = 0) has no warm-up to judge
-                                (rs.stage_done >= total && total > 0)
-                                    .then(|| st.not_steady(self.clock().step, self.clock().strain))
-                            })
-                        });
-                    if let Some(Some(v)) = verdict {
-                        rs.steady = Some(v);
-                    }
-                    if rs.stage_done >= total || (rs.stage == Stage::Warmup && rs.steady.is_some())
-                    {
-                        if rs.stage == Stage::Warmup {
-                            self.start_measure();
-                            rs.stage = Stage::Measure;
-                        } else {
-                            rs.stage = Stage::Done;
-                        }
-                        rs.stage_done = 0;
+                    if self.shear_stage(rs, budget, progress) {
+                        // a stage ended: go round again before the checkpoint
                         continue;
                     }
-                    let mut n = budget.min(total - rs.stage_done);
-                    if rs.stage == Stage::Warmup
-                        && let Some(st) = self.world.get_resource::<crate::steady::SteadyState>()
-                    {
-                        // stop at the window end, where the test decides
-                        n = n.min(st.steps_to_window_end(self.clock().step));
-                    }
-                    self.steps(n);
-                    rs.stage_done += n;
-                    rs.shear_steps += n;
-                    let steady = (rs.stage == Stage::Warmup)
-                        .then(|| self.steady_progress())
-                        .flatten();
-                    progress(Progress {
-                        phase,
-                        done: rs.stage_done,
-                        total,
-                        strain: self.clock().strain,
-                        prepare: None,
-                        steady,
-                    });
                 }
                 Stage::Done => unreachable!("left the loop above"),
             }
@@ -1069,24 +874,134 @@ impl Simulation {
                 self.write_checkpoint(&d.join(CHECKPOINT_FILE))?;
             }
         }
-        let status = if self.halted().is_some() {
-            "failed"
-        } else if interrupted {
-            "interrupted"
-        } else {
-            "completed"
-        };
-        if self
-            .world
-            .contains_resource::<crate::observe::energy::EnergyBudget>()
-        {
-            self.world
-                .resource_scope(|world, mut e: Mut<crate::observe::energy::EnergyBudget>| {
-                    e.snapshot(world.resource::<GrainStore>());
-                });
+    }
+
+    /// Up to `budget` steps of the compression; at its end the packing is
+    /// stored, the walls start and the warm-up and measurement are planned.
+    fn prepare_stage(
+        &mut self,
+        rs: &mut RunState,
+        budget: u64,
+        out_dir: Option<&Path>,
+        progress: &mut dyn FnMut(Progress),
+        wall: &dyn Fn() -> f64,
+    ) -> Result<(), GrainsError> {
+        if !rs.prep.finished {
+            self.prepare_advance(&mut rs.prep, budget, progress);
         }
-        let lost = out_dir.map_or_else(Vec::new, |d| self.finish_outputs(d));
-        let status = if lost.is_empty() { status } else { "failed" };
+        if !rs.prep.finished || self.halted().is_some() {
+            return Ok(());
+        }
+        if rs.packing.is_none() {
+            // the end of the compression, before the walls move
+            rs.packing = self.store_packing(out_dir, &rs.prep, rs.sessions == 1);
+        }
+        rs.prepare = Some(rs.prep.report());
+        self.world.insert_resource(rs.clone());
+        write_meta(
+            out_dir,
+            &self.meta("running", rs.prepare.clone(), 0, wall()),
+        )?;
+        self.start_shear();
+        let r = self.loaded.scenario.run.clone();
+        rs.warm_steps = match &r.steady {
+            Some(st) => {
+                let (cap, window) = (
+                    self.steps_for_strain(st.max_warmup_strain),
+                    self.steps_for_strain(st.window_strain),
+                );
+                let step = self.clock().step;
+                self.world
+                    .resource_mut::<crate::steady::SteadyState>()
+                    .start(step, window);
+                cap
+            }
+            None => self.steps_for_strain(r.warmup_strain),
+        };
+        rs.measure_steps = match (rs.overrides.steps, rs.overrides.strain) {
+            (Some(n), _) => n,
+            (None, Some(s)) => self.steps_for_strain(s),
+            (None, None) => self.steps_for_strain(r.strain),
+        };
+        rs.stage = Stage::Warmup;
+        rs.stage_done = 0;
+        Ok(())
+    }
+
+    /// Up to `budget` steps of the warm-up or the measurement, or, when the
+    /// stage is over (its steps done, or the warm-up found steady), the
+    /// move to the next stage: then true and no step.
+    fn shear_stage(
+        &mut self,
+        rs: &mut RunState,
+        budget: u64,
+        progress: &mut dyn FnMut(Progress),
+    ) -> bool {
+        let warmup = rs.stage == Stage::Warmup;
+        let (phase, total) = if warmup {
+            (Phase::Warmup, rs.warm_steps)
+        } else {
+            (Phase::Measure, rs.measure_steps)
+        };
+        let verdict = warmup
+            .then(|| self.world.get_resource::<crate::steady::SteadyState>())
+            .flatten()
+            .map(|st| {
+                st.verdict.clone().or_else(|| {
+                    // a cell that does not shear (V = 0) has no warm-up to judge
+                    (rs.stage_done >= total && total > 0)
+                        .then(|| st.not_steady(self.clock().step, self.clock().strain))
+                })
+            });
+        if let Some(Some(v)) = verdict {
+            rs.steady = Some(v);
+        }
+        if rs.stage_done >= total || (warmup && rs.steady.is_some()) {
+            if warmup {
+                self.start_measure();
+                rs.stage = Stage::Measure;
+            } else {
+                rs.stage = Stage::Done;
+            }
+            rs.stage_done = 0;
+            return true;
+        }
+        let mut n = budget.min(total - rs.stage_done);
+        if warmup && let Some(st) = self.world.get_resource::<crate::steady::SteadyState>() {
+            // stop at the window end, where the test decides
+            n = n.min(st.steps_to_window_end(self.clock().step));
+        }
+        self.steps(n);
+        rs.stage_done += n;
+        rs.shear_steps += n;
+        let steady = warmup.then(|| self.steady_progress()).flatten();
+        progress(Progress {
+            phase,
+            done: rs.stage_done,
+            total,
+            strain: self.clock().strain,
+            prepare: None,
+            steady,
+        });
+        false
+    }
+
+    /// The end of a session: every plugin's `finish`, then `meta.json` with
+    /// the status (`failed` when an output was lost).
+    fn end_session(
+        &mut self,
+        mut rs: RunState,
+        out_dir: Option<&Path>,
+        end: RunEnd,
+        wall: &dyn Fn() -> f64,
+    ) -> Result<Meta, GrainsError> {
+        let lost = self.finish(out_dir, end);
+        let status = match end {
+            _ if !lost.is_empty() => "failed",
+            RunEnd::Failed => "failed",
+            RunEnd::Interrupted => "interrupted",
+            RunEnd::Completed => "completed",
+        };
         rs.wall_seconds = wall();
         let prep = rs
             .prepare
@@ -1095,7 +1010,7 @@ impl Simulation {
         self.world.insert_resource(rs.clone());
         let mut meta = self.meta(status, prep, rs.shear_steps, rs.wall_seconds);
         meta.output_errors = lost.clone();
-        let written = write_meta(&meta);
+        let written = write_meta(out_dir, &meta);
         if !lost.is_empty() {
             // a run whose measurements did not all reach the disk is not
             // `completed`, whatever else it did
@@ -1111,53 +1026,31 @@ impl Simulation {
         Ok(meta)
     }
 
-    /// Write the observables' final files into `dir` and say what could not
-    /// be written: every failed write of the run (time series, energy
-    /// budget, rheology, Γ̇, profiles) and a run folder that vanished.
-    fn finish_outputs(&mut self, dir: &Path) -> Vec<String> {
+    /// The end of a run: every plugin's [`SimPlugin::finish`], in build
+    /// order, and what could not be written (each failed plugin's error,
+    /// and a run folder `out_dir` that vanished). The run loop calls this
+    /// once whenever a run ends; a caller that steps a simulation itself
+    /// calls it when it is done with it.
+    pub fn finish(&mut self, out_dir: Option<&Path>, end: RunEnd) -> Vec<String> {
         let mut lost = Vec::new();
-        if !dir.join("scenario.ron").exists() {
+        if let Some(dir) = out_dir
+            && !dir.join("scenario.ron").exists()
+        {
             lost.push(format!(
                 "{}: the run folder (or its scenario.ron) vanished during the run",
                 dir.display()
             ));
         }
-        if let Some(e) = self.timeseries().and_then(|t| t.write_error()) {
-            lost.push(format!("timeseries.csv: {e}"));
-        }
-        if let Some(e) = self
-            .world
-            .get_resource::<crate::observe::energy::EnergyBudget>()
-            .and_then(|b| b.write_error())
-        {
-            lost.push(format!("energy.csv: {e}"));
-        }
-        if let Some(p) = self.world.get_resource::<Profiles>()
-            && let Err(e) = p.write()
-        {
-            lost.push(format!("profiles.csv: {e}"));
-        }
-        if let Some(mut r) = self
-            .world
-            .get_resource_mut::<crate::observe::rheology::Rheology>()
-        {
-            // like Γ̇'s below: the files are rewritten whole, so a final
-            // write that succeeds repairs an earlier one that failed
-            match r.write() {
-                Ok(()) => r.write_error = None,
-                Err(e) => lost.push(format!("rheology outputs: {e}")),
+        let mut f = SimFinish {
+            world: &mut self.world,
+            scenario: &self.loaded.scenario,
+            out_dir,
+            end,
+        };
+        for p in &self.built {
+            if let Err(e) = p.finish(&mut f) {
+                lost.push(e.to_string());
             }
-            r.final_written = true;
-        }
-        if let Some(mut g) = self
-            .world
-            .get_resource_mut::<crate::observe::gammadot::ShearRateField>()
-        {
-            match g.write() {
-                Ok(()) => g.write_error = None,
-                Err(e) => lost.push(format!("Γ̇ outputs: {e}")),
-            }
-            g.final_written = true;
         }
         lost
     }
@@ -1298,7 +1191,7 @@ impl Simulation {
             ..opts.clone()
         };
         if loaded.scenario.simple_shear.is_some() {
-            let mut sim = crate::simple_shear::build(loaded, &opts, true)?;
+            let mut sim = Self::simple_shear(loaded, &opts, true)?;
             sim.restore(ck)?;
             return Ok(sim);
         }
@@ -1545,8 +1438,184 @@ impl Simulation {
     }
 }
 
-/// Shear strain bookkeeping: γ += 2V dt / gap each shearing step.
-struct StrainPlugin;
+/// The world of a new simulation before its plugins: contact parameters,
+/// grain store and entities, walls, neighbour list, clock, zones.
+fn initial_world(
+    loaded: &LoadedScenario,
+    grains: &[GrainInit],
+    wall_z: Option<[f64; 2]>,
+) -> Result<World, GrainsError> {
+    let s = &loaded.scenario;
+    let d = &loaded.derived;
+    let mut world = World::new();
+    let params = ContactParams::new(
+        s.contact.stiffness * s.walls.pressure,
+        s.contact.tangential_ratio,
+        s.contact.friction,
+        s.contact.restitution,
+    )
+    .map_err(|m| GrainsError::Invalid {
+        origin: loaded.origin.clone(),
+        field: "contact.restitution".into(),
+        position: loaded.position_of("contact.restitution"),
+        message: m,
+    })?;
+    let store = GrainStore::new(s.cell.width, grains, wall_z.unwrap_or([0.0, 0.0]));
+    let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
+    for (k, g) in grains.iter().enumerate() {
+        let e = world.spawn(Grain { id: k as u32 }).id();
+        if g.body != FREE
+            && let Some(w) = wall_entities
+        {
+            world.entity_mut(e).insert(Glued {
+                wall: w[(g.body - 1) as usize],
+            });
+        }
+    }
+    world.insert_resource(store);
+    world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
+    world.insert_resource(params);
+    // a shear cell compresses first, at the compression's dt
+    world.insert_resource(Clock::new(if wall_z.is_some() {
+        d.dt_prepare
+    } else {
+        d.dt
+    }));
+    world.insert_resource(crate::observe::PairForceLog::default());
+    world.insert_resource(RunState::default());
+    spawn_zones(&mut world, s);
+    Ok(world)
+}
+
+/// The plugins of a scenario in build order, and how many are built in:
+/// the table's, the watchdog, the strain of a walled cell, then those the
+/// scenario names from the registry.
+fn plugins_of(
+    loaded: &LoadedScenario,
+    walls: bool,
+    registry: &PluginRegistry,
+) -> Result<(Vec<Box<dyn SimPlugin>>, usize), GrainsError> {
+    let s = &loaded.scenario;
+    let mut plugins = plugins_for(s, walls);
+    plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
+    if walls {
+        plugins.push(Box::new(StrainPlugin));
+    }
+    let n_builtin = plugins.len();
+    for (i, ps) in s.plugins.iter().enumerate() {
+        let f = registry
+            .get(&ps.name)
+            .ok_or_else(|| GrainsError::UnknownPlugin {
+                origin: loaded.origin.clone(),
+                name: ps.name.clone(),
+                known: registry.names(),
+            })?;
+        let p = f(&ps.params)
+            .map_err(|e| crate::plugin::param_error(&loaded.origin, &loaded.source, i, &e))?;
+        plugins.push(p);
+    }
+
+    Ok((plugins, n_builtin))
+}
+
+/// What building the plugins made: the step schedule, its systems in
+/// execution order, the plugins' names.
+struct Built {
+    schedule: Schedule,
+    systems: Vec<SystemInfo>,
+    names: Vec<String>,
+}
+
+/// Build every plugin into the world and a new step schedule.
+fn build_plugins(
+    plugins: &[Box<dyn SimPlugin>],
+    n_builtin: usize,
+    world: &mut World,
+    loaded: &LoadedScenario,
+    opts: &SimOptions,
+    resuming: bool,
+    persisted: &mut Vec<Persisted>,
+) -> Result<Built, GrainsError> {
+    let s = &loaded.scenario;
+    let d = &loaded.derived;
+    let mut schedule = step_schedule();
+    let mut systems = Vec::new();
+    let mut names = Vec::new();
+    for (k, p) in plugins.iter().enumerate() {
+        let world_has_energy = world.contains_resource::<crate::observe::energy::EnergyBudget>();
+        let mut b = SimBuilder {
+            world: &mut *world,
+            scenario: s,
+            derived: d,
+            out_dir: opts.out_dir.clone(),
+            resuming,
+            persisted: &mut *persisted,
+            schedule: &mut schedule,
+            systems: &mut systems,
+            current_plugin: p.name(),
+            origin: &loaded.origin,
+            source: &loaded.source,
+            plugin_index: k.checked_sub(n_builtin),
+            energy_budget: world_has_energy,
+        };
+        p.build(&mut b)?;
+        names.push(p.name());
+    }
+    // list systems in execution order
+    systems.sort_by_key(|si| {
+        StepSet::ALL
+            .iter()
+            .position(|x| format!("{x:?}") == si.set)
+            .unwrap_or(99)
+    });
+    Ok(Built {
+        schedule,
+        systems,
+        names,
+    })
+}
+
+/// The thread pool of a run for `--threads` (0: auto, with its probe).
+fn thread_pool(
+    requested: usize,
+) -> Result<(rayon::ThreadPool, usize, Option<ThreadProbe>), GrainsError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (threads, probe) = match requested {
+        // auto on one core: nothing to measure
+        0 if cores == 1 => (1, None),
+        // auto: both pools run the first steps in turn, the faster keeps the run
+        0 => (
+            cores,
+            Some(ThreadProbe::new(cores).map_err(|e| GrainsError::Io {
+                message: format!("cannot start a one-thread pool: {e}"),
+                path: String::new(),
+            })?),
+        ),
+        t => (t, None),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| GrainsError::Io {
+            message: format!("cannot start {threads} threads: {e}"),
+            path: String::new(),
+        })?;
+    Ok((pool, threads, probe))
+}
+
+/// Write `meta.json` into the run folder `out_dir` (nothing without one).
+fn write_meta(out_dir: Option<&Path>, m: &Meta) -> Result<(), GrainsError> {
+    if let Some(d) = out_dir {
+        let p = d.join("meta.json");
+        crate::output::write_atomic(&p, &serde_json::to_string_pretty(m).unwrap()).map_err(
+            |e| GrainsError::Io {
+                message: format!("cannot write: {e}"),
+                path: p.display().to_string(),
+            },
+        )?;
+    }
+    Ok(())
+}
 
 /// Run up to `n` steps of `schedule` on `pool`, stopping early if the
 /// watchdog trips; returns the steps run.
@@ -1563,34 +1632,4 @@ fn run_steps(world: &mut World, schedule: &mut Schedule, pool: &rayon::ThreadPoo
         }
         n
     })
-}
-
-fn strain_system(mut clock: ResMut<Clock>, walls: Query<&WallBody>) {
-    if clock.phase == Phase::Prepare {
-        return;
-    }
-    let (mut zb, mut zt, mut v) = (0.0, 0.0, 0.0);
-    for w in &walls {
-        if w.bottom {
-            zb = w.z;
-            v -= w.vx;
-        } else {
-            zt = w.z;
-            v += w.vx;
-        }
-    }
-    let gap = zt - zb;
-    if gap > 0.0 {
-        clock.strain += v.abs() * clock.dt / gap;
-    }
-}
-
-impl SimPlugin for StrainPlugin {
-    fn name(&self) -> String {
-        "strain".into()
-    }
-    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        b.add_system(StepSet::Kick, strain_system);
-        Ok(())
-    }
 }
