@@ -291,6 +291,16 @@ fn dispatch(cli: Cli, registry: PluginRegistry) -> Result<(), GrainsError> {
             }
             println!("  prepare steps (max)     = {}", d.prepare_steps_max);
             println!("  shear steps (estimate)  = {}", d.shear_steps_estimate);
+            let e = crate::scenario::estimate(&l.scenario, d);
+            println!(
+                "  steps (at most)         = {:.4e} (preparation cap, warm-up cap, measurement; limit {})",
+                e.steps, l.scenario.limits.max_steps
+            );
+            println!(
+                "  memory (estimate)       = {:.1} MiB (limit {} MiB; `limits: (max_memory_mib: …)`)",
+                e.memory_bytes / (1024.0 * 1024.0),
+                l.scenario.limits.max_memory_mib
+            );
             println!("\nplugins: {}", sim.plugins.join(", "));
             println!("scheduled systems, in order:");
             for s in &sim.systems {

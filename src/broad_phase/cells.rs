@@ -2,6 +2,24 @@
 
 use glam::DVec2;
 
+/// Rows of a grid of `nx` columns over a height `extent`, and their
+/// height: `floor(extent / size) + 1` rows of height `size`, unless that
+/// would exceed [`crate::scenario::GRID_CELL_CAP`] cells (a state no
+/// accepted scenario reaches, where grains flew apart or are not finite):
+/// then the cap's rows, taller, so that the grid never asks for more
+/// memory than the cap. Taller cells find the same neighbours.
+pub fn rows_capped(extent: f64, size: f64, nx: usize) -> (usize, f64) {
+    let cap = (crate::scenario::GRID_CELL_CAP as usize / nx.max(1)).max(2);
+    let rows = (extent / size).floor();
+    if rows < (cap - 1) as f64 {
+        (rows as usize + 1, size)
+    } else if extent.is_finite() {
+        (cap, (extent / (cap - 1) as f64).max(size) * (1.0 + 1e-12))
+    } else {
+        (1, size)
+    }
+}
+
 /// Grains binned into square-ish cells; `start[c]..start[c+1]` are the
 /// slots of cell `c` once the store is sorted by cell.
 #[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
@@ -36,7 +54,7 @@ impl CellGrid {
         self.cw = width / self.nx as f64;
         self.ch = min_size;
         self.z0 = zmin - 1e-9;
-        self.nz = (((zmax - self.z0) / self.ch).floor() as usize) + 1;
+        (self.nz, self.ch) = rows_capped(zmax - self.z0, min_size, self.nx);
     }
 
     /// Lay a grid periodic in both directions over the box `width × height`

@@ -4,7 +4,7 @@
 //! by cell for cache locality and the tangential contact history is carried
 //! over to the new list.
 
-mod cells;
+pub(crate) mod cells;
 mod neighbors;
 
 pub use cells::CellGrid;

@@ -85,9 +85,8 @@ impl CellList {
         }
         self.nx = ((st.width / size).floor() as usize).max(1);
         self.cw = st.width / self.nx as f64;
-        self.ch = size;
         self.z0 = lo - 1e-9;
-        self.nz = (((hi - self.z0) / size).floor() as usize) + 1;
+        (self.nz, self.ch) = crate::broad_phase::cells::rows_capped(hi - self.z0, size, self.nx);
         let nc = self.nx * self.nz;
         self.start.clear();
         self.start.resize(nc + 1, 0);

@@ -4,10 +4,12 @@
 //! Units are dimensionless: the mean grain diameter `d`, the grain density `ρ`
 //! and the imposed wall pressure `P_w` are 1, so the time unit is `d √(ρ/P)`.
 
+mod limits;
 mod locate;
 mod types;
 mod validate;
 
+pub use limits::{Estimate, GRID_CELL_CAP, LimitsSpec, estimate};
 pub use locate::locate_field;
 pub use types::*;
 pub use validate::{Derived, derive};

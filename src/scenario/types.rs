@@ -38,6 +38,10 @@ pub struct Scenario {
     /// (see `crate::simple_shear`). Absent for the walled cell.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub simple_shear: Option<SimpleShearSpec>,
+    /// Limits of the run's size, checked before allocating (see
+    /// `scenario::limits`); left out of the resolved scenario when default.
+    #[serde(skip_serializing_if = "super::LimitsSpec::is_default")]
+    pub limits: super::LimitsSpec,
 }
 
 /// Periodic simple shear at imposed pressure (Lees–Edwards boundaries, the
@@ -122,6 +126,7 @@ impl Default for Scenario {
             plugins: Vec::new(),
             watchdog: WatchdogSpec::default(),
             simple_shear: None,
+            limits: super::LimitsSpec::default(),
         }
     }
 }

@@ -94,6 +94,13 @@ pub fn derive(s: &Scenario) -> Result<Derived, GrainsError> {
 
 /// Check every rule; the first violation is returned with its field and position.
 pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> {
+    super::limits::duplicates(s, src, origin)?;
+    let d = rules(s, src, origin)?;
+    super::limits::check(s, &d, src, origin)?;
+    Ok(d)
+}
+
+fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> {
     let c = Ctx { src, origin };
     let g = &s.grains;
     if g.count == 0 {
@@ -149,6 +156,12 @@ pub fn validate(s: &Scenario, src: &str, origin: &str) -> Result<Derived, Grains
     let tc = params.contact_time(0.5 * m_mean);
     let tosc = PI * (0.5 * m_mean / params.kn).sqrt();
     let dt_limit = params.stability_limit(0.5 * mass(d_min));
+    super::limits::time_scales(
+        s,
+        src,
+        origin,
+        [("t_c", tc), ("t_osc", tosc), ("the stability limit", dt_limit)],
+    )?;
     let (dt, dt_source) = match (t.dt_over_tc, t.dt_over_tosc) {
         (Some(_), Some(_)) => {
             return Err(c.err(
