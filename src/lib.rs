@@ -20,6 +20,7 @@ pub mod core_plugins;
 pub mod error;
 pub mod figure;
 pub mod forcing;
+pub mod fuzz;
 pub mod integrate;
 pub mod observe;
 pub mod output;
