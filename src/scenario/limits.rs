@@ -134,6 +134,12 @@ fn loose_lattice(s: &Scenario) -> (f64, f64, f64, f64) {
     (ncol, nrow, a, height)
 }
 
+/// Height of the loose start (the walls' gap, or the simple-shear box),
+/// before compression: the largest the cell is meant to be.
+pub fn loose_height(s: &Scenario) -> f64 {
+    loose_lattice(s).3
+}
+
 /// Cells of a grid of cells at least `size` wide over `width × height`.
 fn grid(width: f64, height: f64, size: f64) -> f64 {
     (width / size).floor().max(1.0) * ((height / size).floor() + 1.0)

@@ -9,7 +9,7 @@ mod locate;
 mod types;
 mod validate;
 
-pub use limits::{Estimate, GRID_CELL_CAP, LimitsSpec, estimate};
+pub use limits::{Estimate, GRID_CELL_CAP, LimitsSpec, estimate, loose_height};
 pub use locate::locate_field;
 pub use types::*;
 pub use validate::{Derived, derive};
