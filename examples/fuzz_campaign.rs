@@ -264,8 +264,12 @@ fn parent(a: &Args) {
                         current = Some(i);
                     } else if tag == "O" {
                         let o = decode(it.next().unwrap_or(""));
-                        let (which, bytes) = fuzz::input(&corpus, a.seed, i);
-                        tally.book(&o, i, &bytes, which);
+                        if fuzz::failure_key(&o).is_some() {
+                            let (which, bytes) = fuzz::input(&corpus, a.seed, i);
+                            tally.book(&o, i, &bytes, which);
+                        } else {
+                            tally.book(&o, i, &[], 0);
+                        }
                         current = None;
                         next = i + 1;
                     }

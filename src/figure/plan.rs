@@ -276,7 +276,7 @@ impl Plan {
                     path: path.display().to_string(),
                 })?
         } else {
-            std::fs::read_to_string(path).map_err(|e| GrainsError::Io {
+            let bytes = std::fs::read(path).map_err(|e| GrainsError::Io {
                 message: format!(
                     "cannot read the figure's point set: {e} (the point sets are the grains \
                      repository's scenarios/figures/NAME.ron: pass --plans DIR naming that \
@@ -284,7 +284,9 @@ impl Plan {
                      otherwise the copies built into this binary)"
                 ),
                 path: path.display().to_string(),
-            })?
+            })?;
+            // bytes that are not UTF-8 are bad input (exit 2), with their position
+            crate::scenario::text_of(bytes, &path.display().to_string())?
         };
         let plan: Plan = ron_options()
             .from_str(&src)

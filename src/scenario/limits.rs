@@ -244,14 +244,14 @@ fn parts(s: &Scenario, d: &Derived) -> (Vec<Part>, f64) {
             }
             Observable::Profiles(p) => bins(&mut v, i, "bin_width", p.bin_width, 32.0),
             Observable::Rheology(r) => {
-                let per_bin = (2.0 * r.blocks as f64 + 3.0) * RHEOLOGY_CHANNELS * 8.0;
-                bins(&mut v, i, "bin_width", r.bin_width, per_bin);
+                bins(&mut v, i, "bin_width", r.bin_width, 3.0 * RHEOLOGY_CHANNELS * 8.0);
+                let n = v[v.len() - 1].count;
                 v.push(Part {
                     kind: Kind::Bins,
-                    what: format!("{} blocks of the block averages", r.blocks),
+                    what: format!("{} blocks of the block averages, {n:.4e} bins each", r.blocks),
                     field: format!("observables[{i}].blocks"),
                     count: r.blocks as f64,
-                    bytes: 0.0,
+                    bytes: 2.0 * r.blocks as f64 * n * RHEOLOGY_CHANNELS * 8.0,
                 });
             }
             Observable::ShearRateField(f) => {
@@ -436,6 +436,8 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
                 "run.steady.max_warmup_strain",
                 "run.max_prepare_time",
                 "walls.speed",
+                "grains.count",
+                "cell.width",
                 "simple_shear.inertial_number",
                 "contact.stiffness",
                 "time.dt_over_tc",
