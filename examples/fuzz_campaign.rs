@@ -35,6 +35,7 @@ struct Args {
     hang_secs: u64,
     child: bool,
     check_file: Option<(PathBuf, usize)>,
+    dump: Option<u64>,
 }
 
 fn args() -> Args {
@@ -44,11 +45,12 @@ fn args() -> Args {
         start: 0,
         count: 10_000,
         out: PathBuf::from("fuzz-out"),
-        run_every: 200,
+        run_every: 20,
         mem_mib: 4096,
-        hang_secs: 120,
+        hang_secs: 600,
         child: false,
         check_file: None,
+        dump: None,
     };
     let v: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -69,6 +71,7 @@ fn args() -> Args {
             "--run-every" => a.run_every = num(&val),
             "--mem-mib" => a.mem_mib = num(&val),
             "--hang-secs" => a.hang_secs = num(&val),
+            "--dump" => a.dump = Some(num(&val)),
             "--child" => {
                 a.child = true;
                 i += 1;
@@ -232,11 +235,16 @@ fn check_in_child(a: &Args, path: &Path, which: usize) -> Outcome {
 
 fn parent(a: &Args) {
     let corpus = fuzz::corpus(&a.root);
-    assert!(!corpus.is_empty(), "no seed files under {}", a.root.display());
+    assert!(
+        !corpus.is_empty(),
+        "no seed files under {}",
+        a.root.display()
+    );
     let mut tally = Tally::default();
     let end = a.start + a.count;
     let mut next = a.start;
     let started = std::time::Instant::now();
+    let mut empty = 0;
     while next < end {
         let mut c = spawn(
             a,
@@ -293,8 +301,15 @@ fn parent(a: &Args) {
                         let _ = c.kill();
                         let _ = c.wait();
                         if next < end && next == from {
-                            eprintln!("fuzz_campaign: the child checks nothing; giving up at {next}");
-                            std::process::exit(1);
+                            // a child that answered nothing (a slow start on a loaded
+                            // machine): retry a few times, then give up
+                            empty += 1;
+                            if empty >= 3 {
+                                eprintln!(
+                                    "fuzz_campaign: three children checked nothing; giving up at {next}"
+                                );
+                                std::process::exit(1);
+                            }
                         }
                     }
                     break;
@@ -314,11 +329,9 @@ fn parent(a: &Args) {
     );
     let tmp = a.out.join(format!("shrink-{}-{}.ron", a.seed, a.start));
     for (key, (n, index, bytes, which)) in &tally.failures {
-        let hash = key
-            .bytes()
-            .fold(0xcbf29ce484222325u64, |h, b| {
-                (h ^ b as u64).wrapping_mul(0x100000001b3)
-            });
+        let hash = key.bytes().fold(0xcbf29ce484222325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x100000001b3)
+        });
         let small = fuzz::shrink(bytes, 400, |cand| {
             std::fs::write(&tmp, cand).expect("the shrink file");
             fuzz::failure_key(&check_in_child(a, &tmp, *which)) == Some(key.as_str())
@@ -350,6 +363,14 @@ fn parent(a: &Args) {
 
 fn main() {
     let a = args();
+    if let Some(i) = a.dump {
+        // the bytes of input i of the seed, and its seed file on stderr
+        let corpus = fuzz::corpus(&a.root);
+        let (which, bytes) = fuzz::input(&corpus, a.seed, i);
+        eprintln!("seed file: {}", corpus[which].path.display());
+        let _ = std::io::stdout().write_all(&bytes);
+        return;
+    }
     if a.child {
         child(&a);
     } else {

@@ -309,8 +309,56 @@ fn splice(t: &mut Vec<u8>, s: usize, e: usize, with: &[u8]) {
 /// Apply one mutation drawn from `rng` to `t`; `other` is another file of
 /// the corpus, for splicing.
 fn mutate(rng: &mut ChaCha8Rng, t: &mut Vec<u8>, other: &[u8]) {
-    let op = rng.random_range(0..16u32);
+    let op = rng.random_range(0..20u32);
     match op {
+        // a number scaled by a power of ten, negated or nudged: values a
+        // scenario may well accept, so that the sample runs see them
+        16 | 17 => {
+            let toks: Vec<_> = tokens(t)
+                .into_iter()
+                .filter(|x| x.0 == Tok::Number)
+                .collect();
+            if let Some(&(_, s, e)) = pick(rng, &toks) {
+                let old = String::from_utf8_lossy(&t[s..e]).to_string();
+                let v: f64 = old.parse().unwrap_or(1.0);
+                let int = !old.contains(['.', 'e', 'E']);
+                let new = match rng.random_range(0..4u32) {
+                    0 => v * 10f64.powi(rng.random_range(-6..=6)),
+                    1 => -v,
+                    2 => v + 1.0,
+                    _ => v * (0.5 + rng.random::<f64>()),
+                };
+                let text = if int && new.fract() == 0.0 && new.abs() < 1e15 {
+                    format!("{}", new as i64)
+                } else {
+                    format!("{new:e}")
+                };
+                splice(t, s, e, text.as_bytes());
+            }
+        }
+        // an observable, forcing or section added
+        18 | 19 => {
+            const ADD: &[&str] = &[
+                "observables: [Rheology(every: 1, bin_width: 0.5, blocks: 2, write_every: 1)], ",
+                "observables: [ShearRateField(every: 1, write_every: 1, blocks: 2)], ",
+                "observables: [Snapshots(every: 1, formats: [Vtk, LammpsDump])], ",
+                "observables: [TimeSeries(every: 1), EnergyBudget(every: 1), Profiles(every: 1)], ",
+                "observables: [], simple_shear: (inertial_number: 0.1, every: 1), forcing: [], ",
+                "forcing: [BufferLayers(amplitude: 0.25, thickness: 2.0)], ",
+                "forcing: [MicroRheometer(amplitude: 0.1, half_height: 1.0)], ",
+                "forcing: [Zone(direction: Z, amplitude: -1.0, anchor: TopWall, profile: Uniform)], ",
+                "walls: (pressure_steps: [(at_strain: 0.0, pressure: 2.0)], servo: Top), ",
+                "cell: (allow_overlaps: true, initial_packing_fraction: 0.95), ",
+                "run: (steady: None, warmup_strain: 0.0, strain: 0.0), ",
+                "time: (allow_unstable: true, dt_over_tc: 0.9), ",
+                "grains: (count: 1, polydispersity: 0.0), ",
+                "grains: (count: 3000, polydispersity: 0.99), ",
+            ];
+            if let Some(at) = t.iter().position(|&c| c == b'(') {
+                let add = pick(rng, ADD).copied().unwrap_or("");
+                splice(t, at + 1, at + 1, add.as_bytes());
+            }
+        }
         // a number replaced by a boundary value (the most frequent: it is
         // where the limits and the arithmetic live)
         0..=4 => {
@@ -417,10 +465,7 @@ fn mutate(rng: &mut ChaCha8Rng, t: &mut Vec<u8>, other: &[u8]) {
         }
         // a string value replaced (paths, names, plugin names)
         _ => {
-            let strs: Vec<_> = tokens(t)
-                .into_iter()
-                .filter(|x| x.0 == Tok::Str)
-                .collect();
+            let strs: Vec<_> = tokens(t).into_iter().filter(|x| x.0 == Tok::Str).collect();
             let repl = [
                 "\"\"",
                 "\"/\"",
@@ -568,7 +613,12 @@ fn run_sample(l: &LoadedScenario) -> Result<(), GrainsError> {
         out_dir: None,
         registry: Default::default(),
     };
-    let mut sim = crate::Simulation::new(l, &opts)?;
+    // the watchdog checks every step: a run that blows up stops at once
+    // (an unstable one would otherwise lay out grids up to their cap on
+    // each neighbour rebuild until the watchdog's next check)
+    let mut l = l.clone();
+    l.scenario.watchdog.every = 1;
+    let mut sim = crate::Simulation::new(&l, &opts)?;
     sim.steps(RUN_STEPS);
     if l.scenario.simple_shear.is_none() {
         sim.start_shear();
@@ -583,7 +633,7 @@ fn run_sample(l: &LoadedScenario) -> Result<(), GrainsError> {
 
 /// Check one input read as `seed` is; with `run`, an accepted scenario small
 /// enough ([`RUN_MAX_GRAINS`]) is built and run [`RUN_STEPS`] steps of each
-/// phase. Panics are caught (call [`quiet_panics`] first to keep them
+/// phase, its watchdog checking every step. Panics are caught (call [`quiet_panics`] first to keep them
 /// quiet); an abort is not.
 pub fn check(seed: &Seed, bytes: &[u8], run: bool) -> Outcome {
     let origin = "fuzz.ron";
@@ -718,10 +768,10 @@ impl Tally {
             Outcome::Refused { .. } => self.refused_io += 1,
             Outcome::RefusedUnpositioned => self.unpositioned += 1,
             Outcome::Failed { key, .. } => {
-                let e = self
-                    .failures
-                    .entry(key.clone())
-                    .or_insert((0, index, bytes.to_vec(), which));
+                let e =
+                    self.failures
+                        .entry(key.clone())
+                        .or_insert((0, index, bytes.to_vec(), which));
                 e.0 += 1;
             }
         }

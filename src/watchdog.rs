@@ -159,23 +159,23 @@ impl Bounds {
                 format!("a wall's force is not finite at step {}", clock.step),
             ));
         }
-        if let Some(h) = gap {
-            if !(h >= self.gap_min && h <= self.gap_max) {
-                let (lim, th) = if h < self.gap_min {
-                    ("density", self.gap_min)
-                } else {
-                    ("gap", self.gap_max)
-                };
-                return Some((
-                    lim,
-                    h,
-                    th,
-                    format!(
-                        "the gap is {h:.4e} at step {} (strain {:.4e}), outside [{:.4e}, {:.4e}]:                          a packing fraction above 2, or grains far from the walls; no cell gets there",
-                        clock.step, clock.strain, self.gap_min, self.gap_max
-                    ),
-                ));
-            }
+        if let Some(h) = gap
+            && (h.is_nan() || h < self.gap_min || h > self.gap_max)
+        {
+            let (lim, th) = if h < self.gap_min {
+                ("density", self.gap_min)
+            } else {
+                ("gap", self.gap_max)
+            };
+            return Some((
+                lim,
+                h,
+                th,
+                format!(
+                    "the gap is {h:.4e} at step {} (strain {:.4e}), outside [{:.4e}, {:.4e}]: a packing fraction above 2, or grains far from the walls; no cell gets there",
+                    clock.step, clock.strain, self.gap_min, self.gap_max
+                ),
+            ));
         }
         let n = store.n_free.max(1) as f64;
         let ke: f64 = (0..store.len())
@@ -188,13 +188,13 @@ impl Bounds {
         } else {
             self.kinetic_per_grain
         };
-        if !(ke <= limit) {
+        if ke.is_nan() || ke > limit {
             return Some((
                 "kinetic_energy",
                 ke,
                 limit,
                 format!(
-                    "the mean kinetic energy per grain is {ke:.4e} at step {} (strain {:.4e}), above                      {limit:.4e} = {KINETIC_MARGIN:e} × the energy scale m̄ (V² + 2P/ρ + f̂ H) of the                      walls, the pressure and the body forces: energy no cell could reach",
+                    "the mean kinetic energy per grain is {ke:.4e} at step {} (strain {:.4e}), above {limit:.4e} = {KINETIC_MARGIN:e} × the energy scale m̄ (V² + 2P/ρ + f̂ H) of the walls, the pressure and the body forces: energy no cell could reach",
                     clock.step, clock.strain
                 ),
             ));

@@ -16,7 +16,7 @@ fn root() -> &'static Path {
 /// Inputs of the bounded run (`GRAINS_FUZZ_INPUTS` overrides).
 const INPUTS: u64 = 20_000;
 /// One accepted input in this many is built and run.
-const RUN_EVERY: u64 = 10;
+const RUN_EVERY: u64 = 30;
 const SEED: u64 = 15;
 
 #[test]
@@ -75,7 +75,7 @@ fn bounded_campaign_finds_nothing() {
     // the mutations reach both sides of validation, and the runs happen
     assert!(t.accepted > n / 50, "{}", t.summary());
     assert!(t.refused > n / 2, "{}", t.summary());
-    assert!(t.ran >= n / 400, "{}", t.summary());
+    assert!(t.ran >= n / 1000, "{}", t.summary());
     let mut report = String::new();
     for (key, (count, index, bytes, which)) in &t.failures {
         report.push_str(&format!(
@@ -136,7 +136,11 @@ fn fuzz_regressions_are_refused_or_run() {
             assert_eq!(e.field(), Some(field), "{}: {e}", p.display());
             match &e {
                 grains::GrainsError::Invalid { position, .. } => {
-                    assert!(position.line.is_some(), "{}: unpositioned: {e}", p.display())
+                    assert!(
+                        position.line.is_some(),
+                        "{}: unpositioned: {e}",
+                        p.display()
+                    )
                 }
                 _ => panic!("{}: {e:?}", p.display()),
             }

@@ -29,7 +29,9 @@ fn each_limit_names_its_field_and_can_be_raised() {
     let ok = "(grains: (count: 20000000), limits: (max_grains: 30000000, max_memory_mib: 100000, max_steps: 100000000000))";
     LoadedScenario::from_str(ok, "l.ron").expect("raised");
     // a column of 20 million grains 40 wide is 1.7e10 steps: the count is blamed
-    let (f, _, m) = refused("(grains: (count: 20000000), limits: (max_grains: 30000000, max_memory_mib: 100000))");
+    let (f, _, m) = refused(
+        "(grains: (count: 20000000), limits: (max_grains: 30000000, max_memory_mib: 100000))",
+    );
     assert_eq!(f, "grains.count", "{m}");
     assert!(m.contains("max_steps"), "{m}");
     LoadedScenario::from_str(ok, "l.ron").expect("raised");
@@ -97,7 +99,11 @@ fn duplicated_observables_and_plugins_are_refused_at_the_second() {
     let src = "(observables: [Profiles(every: 10), TimeSeries(every: 5), Profiles(every: 20)])";
     let (f, col, m) = refused(src);
     assert_eq!(f, "observables[2]", "{m}");
-    assert_eq!(col, Some(src.find("Profiles(every: 20)").unwrap() + 1), "{m}");
+    assert_eq!(
+        col,
+        Some(src.find("Profiles(every: 20)").unwrap() + 1),
+        "{m}"
+    );
     assert!(m.contains("observables[0]"), "{m}");
     let src = "(plugins: [(name: \"a\"), (name: \"b\"), (name: \"a\")])";
     let (f, col, m) = refused(src);
@@ -128,7 +134,15 @@ fn check_prints_the_step_and_memory_estimates() {
         .lines()
         .find(|l| l.contains("memory (estimate)"))
         .unwrap_or_else(|| panic!("{s}"));
-    let mib: f64 = line.split('=').nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    let mib: f64 = line
+        .split('=')
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     // the default cell: 2000 grains and their series, a few MiB
     assert!(mib > 1.0 && mib < 100.0, "{line}");
     assert!(s.contains("steps (at most)"), "{s}");

@@ -66,11 +66,7 @@ fn a_grain_with_absurd_kinetic_energy_stops_the_run() {
 fn a_gap_that_packs_the_grains_above_density_two_stops_the_run() {
     let mut sim = sim();
     let mut q = sim.world.query::<&mut grains::walls::WallBody>();
-    let zb = q
-        .iter(&sim.world)
-        .find(|w| w.bottom)
-        .map(|w| w.z)
-        .unwrap();
+    let zb = q.iter(&sim.world).find(|w| w.bottom).map(|w| w.z).unwrap();
     for mut w in q.iter_mut(&mut sim.world) {
         if !w.bottom {
             w.z = zb + 1.0;

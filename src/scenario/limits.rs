@@ -228,7 +228,10 @@ fn parts(s: &Scenario, d: &Derived) -> (Vec<Part>, f64) {
         let n = ((d.gap_estimate * 2.0 + 4.0 * bw) / bw).ceil() + 1.0;
         v.push(Part {
             kind: Kind::Bins,
-            what: format!("{n:.4e} bins of width {bw:e} across a gap of about {:.4e}", 2.0 * d.gap_estimate),
+            what: format!(
+                "{n:.4e} bins of width {bw:e} across a gap of about {:.4e}",
+                2.0 * d.gap_estimate
+            ),
             field: format!("observables[{i}].{field}"),
             count: n,
             bytes: n * per_bin,
@@ -239,16 +242,30 @@ fn parts(s: &Scenario, d: &Derived) -> (Vec<Part>, f64) {
             Observable::TimeSeries(t) => {
                 series(&mut v, i, t.every, "the time series", steps, BYTES_PER_ROW)
             }
-            Observable::EnergyBudget(e) => {
-                series(&mut v, i, e.every, "the energy budget", steps, BYTES_PER_ROW)
-            }
+            Observable::EnergyBudget(e) => series(
+                &mut v,
+                i,
+                e.every,
+                "the energy budget",
+                steps,
+                BYTES_PER_ROW,
+            ),
             Observable::Profiles(p) => bins(&mut v, i, "bin_width", p.bin_width, 32.0),
             Observable::Rheology(r) => {
-                bins(&mut v, i, "bin_width", r.bin_width, 3.0 * RHEOLOGY_CHANNELS * 8.0);
+                bins(
+                    &mut v,
+                    i,
+                    "bin_width",
+                    r.bin_width,
+                    3.0 * RHEOLOGY_CHANNELS * 8.0,
+                );
                 let n = v[v.len() - 1].count;
                 v.push(Part {
                     kind: Kind::Bins,
-                    what: format!("{} blocks of the block averages, {n:.4e} bins each", r.blocks),
+                    what: format!(
+                        "{} blocks of the block averages, {n:.4e} bins each",
+                        r.blocks
+                    ),
                     field: format!("observables[{i}].blocks"),
                     count: r.blocks as f64,
                     bytes: 2.0 * r.blocks as f64 * n * RHEOLOGY_CHANNELS * 8.0,
@@ -323,7 +340,14 @@ fn parts(s: &Scenario, d: &Derived) -> (Vec<Part>, f64) {
             count: ss.blocks as f64,
             bytes: 0.0,
         });
-        series(&mut v, 0, ss.every, "simple_shear.csv", steps, BYTES_PER_ROW);
+        series(
+            &mut v,
+            0,
+            ss.every,
+            "simple_shear.csv",
+            steps,
+            BYTES_PER_ROW,
+        );
         let last = v.len() - 1;
         v[last].field = "simple_shear.every".into();
     }
@@ -406,7 +430,8 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
         ));
     }
     let (parts, steps) = parts(s, d);
-    let over = |count: f64, limit: u64| !(count <= limit as f64);
+    // above the limit, or not a number
+    let over = |count: f64, limit: u64| count.is_nan() || count > limit as f64;
     for p in &parts {
         let (limit, name) = match p.kind {
             Kind::Cells => (l.max_cells, "max_cells"),
@@ -455,7 +480,7 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
     }
     let total: f64 = parts.iter().map(|p| p.bytes).sum();
     let mib = total / (1024.0 * 1024.0);
-    if !(mib <= l.max_memory_mib as f64) {
+    if over(mib, l.max_memory_mib) {
         let big = parts
             .iter()
             .max_by(|a, b| a.bytes.total_cmp(&b.bytes))

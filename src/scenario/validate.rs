@@ -160,7 +160,11 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
         s,
         src,
         origin,
-        [("t_c", tc), ("t_osc", tosc), ("the stability limit", dt_limit)],
+        [
+            ("t_c", tc),
+            ("t_osc", tosc),
+            ("the stability limit", dt_limit),
+        ],
     )?;
     let (dt, dt_source) = match (t.dt_over_tc, t.dt_over_tosc) {
         (Some(_), Some(_)) => {
