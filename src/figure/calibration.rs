@@ -258,20 +258,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             numbers.put(&format!("mu_c_{series}"), mu_c, mu_c_err, source);
             numbers.put(&format!("points_{kind}"), set.len() as f64, 0.0, "");
         }
-        // downstream: the Lees–Edwards series' μ_c where there is one
-        for kind in ["frictional", "frictionless"] {
-            let le = numbers
-                .get(&format!("mu_c_{kind}_le"))
-                .filter(|v| v.v.is_finite());
-            let (v, note) = match le {
-                Some(v) => (v, "the Lees-Edwards series' (homogeneous simple shear)"),
-                None => match numbers.get(&format!("mu_c_{kind}_walled")) {
-                    Some(v) => (v, "the walled series' (no Lees-Edwards points)"),
-                    None => continue,
-                },
-            };
-            numbers.put(&format!("mu_c_{kind}"), v.v, v.e, note);
-        }
+        downstream_mu_c(&mut numbers);
         let csv = dir.join("calibration.csv");
         write_columns(
             &csv,
@@ -307,4 +294,47 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             outcomes,
         )
     })
+}
+
+/// Put the μ_c used downstream (`mu_c_frictional`, `mu_c_frictionless`):
+/// the Lees–Edwards series' (`mu_c_KIND_le`) where it is finite, else the
+/// walled series' (`mu_c_KIND_walled`); the note says which.
+fn downstream_mu_c(numbers: &mut Numbers) {
+    for kind in ["frictional", "frictionless"] {
+        let le = numbers
+            .get(&format!("mu_c_{kind}_le"))
+            .filter(|v| v.v.is_finite());
+        let (v, note) = match le {
+            Some(v) => (v, "the Lees-Edwards series' (homogeneous simple shear)"),
+            None => match numbers.get(&format!("mu_c_{kind}_walled")) {
+                Some(v) => (v, "the walled series' (no Lees-Edwards points)"),
+                None => continue,
+            },
+        };
+        numbers.put(&format!("mu_c_{kind}"), v.v, v.e, note);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downstream_mu_c_prefers_the_lees_edwards_series() {
+        let mut n = Numbers::default();
+        n.put("mu_c_frictional_walled", 0.248, 0.003, "");
+        n.put("mu_c_frictional_le", 0.264, 0.002, "");
+        n.put("mu_c_frictionless_walled", 0.118, 0.004, "");
+        n.put("mu_c_frictionless_le", f64::NAN, f64::NAN, "");
+        downstream_mu_c(&mut n);
+        let f = n.get("mu_c_frictional").unwrap();
+        assert_eq!((f.v, f.e), (0.264, 0.002));
+        // a Lees–Edwards fit that failed falls back on the walled one
+        let g = n.get("mu_c_frictionless").unwrap();
+        assert_eq!((g.v, g.e), (0.118, 0.004));
+        // neither series: nothing put
+        let mut empty = Numbers::default();
+        downstream_mu_c(&mut empty);
+        assert!(empty.get("mu_c_frictional").is_none());
+    }
 }
