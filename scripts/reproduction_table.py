@@ -51,16 +51,19 @@ rows = [
     ("fig2 γ̇_m measured", fmt(f2, "gammadot_m"), "—"),
     ("fig2 γ̇_m, 1D solver (no free parameter)", fmt(f2, "gammadot_m_solver"), "\"excellent agreement\""),
     ("fig2 γ̇_m, analytic step solution", fmt(f2, "gammadot_m_step_theory"), ""),
+    ("fig2 γ̇_m, solver from the homogeneous region's edges", fmt(f2, "gammadot_m_solver_homogeneous"), ""),
+    ("fig2 χ² per bin of γ̇(z): from the crossings", fmt(f2, "theory_chi2_per_bin"), ""),
+    ("fig2 χ² per bin of γ̇(z): from the homogeneous edges", fmt(f2, "theory_homogeneous_chi2_per_bin"), ""),
     ("fig3 linearity: spread of γ̇_m/γ̇_b over V", fmt(f3, "linearity_ratio_spread"), "1 (proportional)"),
     ("fig3 collapse: spread over H_b, γ̇_m/γ̇_b", fmt(f3, "collapse_spread_raw"), "—"),
     ("fig3 collapse: spread over H_b, γ̇_m/γ̇_B", fmt(f3, "collapse_spread_rescaled"), "1 (collapse)"),
-    ("fig3 d ln|γ̇_m/γ̇_b| / d(1 − |Y_m|)", fmt(f3, "log_slope_vs_1_minus_Ym"), "< 0 (≈ exponential)"),
+    ("fig3 d ln\\|γ̇_m/γ̇_b\\| / d(1 − \\|Y_m\\|)", fmt(f3, "log_slope_vs_1_minus_Ym"), "< 0 (≈ exponential)"),
     ("fig4 hard: std of ⟨Γ̇⟩/γ̇", fmt(f4, "hard_std_mean"), "narrow gaussian"),
     ("fig4 soft: std of ⟨Γ̇⟩/γ̇", fmt(f4, "soft_std_mean"), "wide, stretched tails"),
     ("fig4 hard: excess kurtosis of ⟨Γ̇⟩", fmt(f4, "hard_kurtosis_mean"), "≈ 0"),
     ("fig4 soft: excess kurtosis of ⟨Γ̇⟩", fmt(f4, "soft_kurtosis_mean"), "> 0"),
     ("fig4 hard: most probable δΓ̇/γ̇", fmt(f4, "hard_sd_peak"), "≈ 10"),
-    ("fig4 soft: time fraction with |⟨Γ̇⟩| ≥ 5γ̇", fmt(f4, "soft_event_fraction"), "events"),
+    ("fig4 soft: time fraction with \\|⟨Γ̇⟩\\| ≥ 5γ̇", fmt(f4, "soft_event_fraction"), "events"),
 ]
 print("| quantity | grains: mean of seeds ± seed SE (runs' own error) | paper |")
 print("|---|---|---|")
