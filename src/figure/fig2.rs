@@ -253,18 +253,15 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                     "1D solver on the measured Y(z), from the measured I at |z| = z_h (homogeneous region)",
                 );
                 numbers.put("z_h", z_h, 0.0, "d: H - H_g/2 - 3 sigma");
-                let (mut s2, mut n) = (0.0, 0.0);
-                for &k in &inside {
-                    let (q, g, e) = (z[k], gd[k], gde[k]);
-                    let t = interpolate(&sh.z, &sh.gammadot, q);
-                    if q.abs() < z_h - 1.0 && g.is_finite() && t.is_finite() && e > 0.0 {
-                        s2 += ((g - t) / e).powi(2);
-                        n += 1.0;
-                    }
-                }
+                let bins = (
+                    z.as_slice(),
+                    gd.as_slice(),
+                    gde.as_slice(),
+                    inside.as_slice(),
+                );
                 numbers.put(
                     "theory_homogeneous_chi2_per_bin",
-                    s2 / n,
+                    chi2_per_bin(bins, &sh, |q| q.abs() < z_h - 1.0),
                     0.0,
                     "(data - theory from |z| = z_h)^2/err^2, bins with |z| < z_h - 1",
                 );
@@ -332,17 +329,15 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             header.push("u_theory");
             header.push("gammadot_theory");
             // relative misfit of the predicted shear rate in the bulk, in data error bars
-            let (mut s2, mut n) = (0.0, 0.0);
-            for (k, &q) in zi.iter().enumerate() {
-                let (g, e, t) = (cols[3][k], cols[4][k], cols[6][k]);
-                if q > z0 + 1.0 && q < z1 - 1.0 && g.is_finite() && t.is_finite() && e > 0.0 {
-                    s2 += ((g - t) / e).powi(2);
-                    n += 1.0;
-                }
-            }
+            let bins = (
+                z.as_slice(),
+                gd.as_slice(),
+                gde.as_slice(),
+                inside.as_slice(),
+            );
             numbers.put(
                 "theory_chi2_per_bin",
-                s2 / n,
+                chi2_per_bin(bins, &sp, |q| q > z0 + 1.0 && q < z1 - 1.0),
                 0.0,
                 "(data - theory)^2/err^2, bulk bins",
             );
@@ -365,4 +360,24 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             outcomes,
         )
     })
+}
+
+/// χ² per bin of the measured γ̇ (`gd`, errors `gde`, at `z`) against the
+/// solved profile, over the bins `inside` whose z passes `keep` (bins
+/// without a finite value, theory or positive error are skipped).
+fn chi2_per_bin(
+    (z, gd, gde, inside): (&[f64], &[f64], &[f64], &[usize]),
+    theory: &crate::theory::solver::SolvedProfile,
+    keep: impl Fn(f64) -> bool,
+) -> f64 {
+    let (mut s2, mut n) = (0.0, 0.0);
+    for &k in inside {
+        let (q, g, e) = (z[k], gd[k], gde[k]);
+        let t = interpolate(&theory.z, &theory.gammadot, q);
+        if keep(q) && g.is_finite() && t.is_finite() && e > 0.0 {
+            s2 += ((g - t) / e).powi(2);
+            n += 1.0;
+        }
+    }
+    s2 / n
 }
