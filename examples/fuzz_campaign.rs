@@ -233,6 +233,37 @@ fn check_in_child(a: &Args, path: &Path, which: usize) -> Outcome {
     }
 }
 
+/// Most refusals without a position kept per chunk.
+const KEEP_UNPOSITIONED: usize = 50;
+
+/// Keep input `i`, refused without a position, as
+/// `OUT/unpositioned/SEED-I.ron` (with its seed file in `SEED-I.txt`), so
+/// that `grains check` shows the message; at most [`KEEP_UNPOSITIONED`]
+/// per chunk.
+fn keep_unpositioned(a: &Args, corpus: &[fuzz::Seed], i: u64, kept: &mut usize) {
+    if *kept >= KEEP_UNPOSITIONED {
+        return;
+    }
+    *kept += 1;
+    let dir = a.out.join("unpositioned");
+    let (which, bytes) = fuzz::input(corpus, a.seed, i);
+    let name = format!("{}-{i}", a.seed);
+    let ok = std::fs::create_dir_all(&dir).is_ok()
+        && std::fs::write(dir.join(format!("{name}.ron")), &bytes).is_ok()
+        && std::fs::write(
+            dir.join(format!("{name}.txt")),
+            format!(
+                "seed: {}\nindex: {i}\nseed file: {}\n",
+                a.seed,
+                corpus[which].path.display()
+            ),
+        )
+        .is_ok();
+    if !ok {
+        eprintln!("fuzz_campaign: cannot keep input {i} in {}", dir.display());
+    }
+}
+
 fn parent(a: &Args) {
     let corpus = fuzz::corpus(&a.root);
     assert!(
@@ -245,6 +276,7 @@ fn parent(a: &Args) {
     let mut next = a.start;
     let started = std::time::Instant::now();
     let mut empty = 0;
+    let mut kept = 0;
     while next < end {
         let mut c = spawn(
             a,
@@ -275,6 +307,9 @@ fn parent(a: &Args) {
                         if fuzz::failure_key(&o).is_some() {
                             let (which, bytes) = fuzz::input(&corpus, a.seed, i);
                             tally.book(&o, i, &bytes, which);
+                        } else if o == Outcome::RefusedUnpositioned {
+                            keep_unpositioned(a, &corpus, i, &mut kept);
+                            tally.book(&o, i, &[], 0);
                         } else {
                             tally.book(&o, i, &[], 0);
                         }
