@@ -137,3 +137,46 @@ fn quick_fig2_lists_the_runs_it_triggers_and_their_cpu_time() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--seeds 1` plans the first seed of every point only: fig3's full plan
+/// (25 points × 3 seeds) lists 25 runs, each the `_s0` run of the full
+/// listing; `--seeds 0` is bad input (exit 2).
+#[test]
+fn seeds_option_keeps_the_first_seeds_only() {
+    let dir = std::env::temp_dir().join(format!("grains-dryrun-seeds-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let rows = |extra: &[&str]| -> Vec<String> {
+        let mut args = vec!["figure", "fig3", "--dry-run", "--out", "tree"];
+        args.extend_from_slice(extra);
+        let o = Command::new(env!("CARGO_BIN_EXE_grains"))
+            .args(&args)
+            .current_dir(&dir)
+            .env("GRAINS_CACHE", dir.join("cache"))
+            .output()
+            .unwrap();
+        let out = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(
+            o.status.success(),
+            "{out}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        out.lines()
+            .filter(|l| l.starts_with("fig3,"))
+            .map(|l| l.split(',').nth(1).unwrap().to_string())
+            .collect()
+    };
+    let all = rows(&[]);
+    let first = rows(&["--seeds", "1"]);
+    assert_eq!(all.len(), 75, "{all:?}");
+    assert_eq!(first.len(), 25, "{first:?}");
+    let want: Vec<String> = all.iter().filter(|r| r.ends_with("_s0")).cloned().collect();
+    assert_eq!(first, want);
+    let o = Command::new(env!("CARGO_BIN_EXE_grains"))
+        .args(["figure", "fig3", "--dry-run", "--seeds", "0"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}

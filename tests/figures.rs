@@ -30,6 +30,7 @@ fn opts() -> FigureOptions {
         // the runs that share a packing compress it once (the same bytes)
         packing_cache: Some(tree().join("packing_cache")),
         stop: None,
+        max_seeds: None,
     }
 }
 

@@ -148,6 +148,11 @@ pub struct FigureArgs {
     /// Neither read nor write the packing cache.
     #[arg(long)]
     pub no_cache: bool,
+    /// Run and analyse only the first N seeds of every point whose point set
+    /// has more (a staged run: `--seeds 1`, later `--seeds 2` adds the
+    /// second seed and reuses the first's completed runs).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    pub seeds: Option<u16>,
 }
 
 /// How to make a figure.
@@ -170,6 +175,8 @@ pub struct FigureOptions {
     /// Set to stop: the runs in progress write their checkpoint and end
     /// `interrupted`, no new run starts (`None`: run to the end).
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Only the first N seeds of every point (`None`: all the point set's).
+    pub max_seeds: Option<usize>,
 }
 
 /// The point sets' folder: `plans` when given, else `./scenarios/figures`
@@ -200,6 +207,7 @@ impl FigureOptions {
             log: std::sync::Arc::new(|m| eprintln!("grains figure: {m}")),
             packing_cache: crate::cache::dir_for(a.no_cache),
             stop: None,
+            max_seeds: a.seeds.map(usize::from),
         }
     }
 }
@@ -289,7 +297,15 @@ pub fn planned_runs(
             message: format!("is `{}`, expected `{}`", p.figure, name.name()),
         });
     }
-    p.planned(&path, &src, opts.quick)
+    Ok(first_seeds(p.planned(&path, &src, opts.quick)?, opts))
+}
+
+/// The planned runs of the first `opts.max_seeds` seeds (all without it).
+fn first_seeds(mut runs: Vec<plan::PlannedRun>, opts: &FigureOptions) -> Vec<plan::PlannedRun> {
+    if let Some(n) = opts.max_seeds {
+        runs.retain(|r| r.seed_index < n);
+    }
+    runs
 }
 
 /// Whether a figure's numbers hold `key` in the tree a figure reads its
@@ -327,7 +343,7 @@ pub(crate) fn run_plan(
             message: format!("is `{}`, expected `{}`", p.figure, name.name()),
         });
     }
-    let runs = p.planned(&path, &src, opts.quick)?;
+    let runs = first_seeds(p.planned(&path, &src, opts.quick)?, opts);
     let root = figure_dir(opts, name).join("runs");
     let out = runner::run_all(
         name.name(),
