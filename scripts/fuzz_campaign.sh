@@ -18,6 +18,10 @@ SEED=${3:-1}
 OUT=${4:-fuzz-out}
 JOBS=${5:-1}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
+# the checkout whose files are the seeds (FUZZ_ROOT, default this one): a
+# campaign that spans commits keeps one corpus, and so one input per index,
+# by pointing at a frozen worktree
+CORPUS=${FUZZ_ROOT:-$ROOT}
 cd "$ROOT"
 cargo build --release --example fuzz_campaign >&2
 mkdir -p "$OUT"
@@ -33,7 +37,7 @@ if ((${#starts[@]} > 0)); then
     printf '%s\n' "${starts[@]}" |
         xargs -P "$JOBS" -I{} sh -c \
             'n=$(( '"$TOTAL"' - {} )); [ $n -gt '"$CHUNK"' ] && n='"$CHUNK"'; \
-             nice -n 10 "'"$BIN"'" --root "'"$ROOT"'" --seed '"$SEED"' --start {} --count $n --out "'"$OUT"'" > /dev/null'
+             nice -n 10 "'"$BIN"'" --root "'"$CORPUS"'" --seed '"$SEED"' --start {} --count $n --out "'"$OUT"'" > /dev/null'
 fi
 # totals over every chunk of this seed
 cat "$OUT"/chunk-"$SEED"-*.txt | awk '

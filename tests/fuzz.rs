@@ -89,8 +89,10 @@ fn bounded_campaign_finds_nothing() {
 
 /// Each file of tests/fuzz_regressions reproduces a failure found by the
 /// harness or the issue; its first line says what must happen now:
-/// `// expect: refused FIELD` (status 2 on FIELD, positioned) or
-/// `// expect: runs` (builds and runs a few steps of each phase).
+/// `// expect: refused FIELD` (status 2 on FIELD, positioned),
+/// `// expect: unknown FIELD` (status 2, a syntax error at FIELD's line and
+/// column naming it as unknown) or `// expect: runs` (builds and runs a few
+/// steps of each phase).
 #[test]
 fn fuzz_regressions_are_refused_or_run() {
     let dir = root().join("tests/fuzz_regressions");
@@ -125,6 +127,31 @@ fn fuzz_regressions_are_refused_or_run() {
         );
         if expect == "runs" {
             assert_eq!(o, Outcome::Accepted { ran: true }, "{}", p.display());
+        } else if let Some(field) = expect.strip_prefix("unknown ") {
+            let e = grains::LoadedScenario::from_str(&text, "r.ron")
+                .err()
+                .unwrap_or_else(|| panic!("{}: accepted", p.display()));
+            assert_eq!(e.exit_code(), 2, "{}: {e}", p.display());
+            let at = text
+                .lines()
+                .enumerate()
+                .skip(1)
+                .find_map(|(i, l)| l.find(&format!("{field}:")).map(|c| (i + 1, c + 1)))
+                .unwrap_or_else(|| panic!("{}: `{field}:` not in the file", p.display()));
+            match &e {
+                grains::GrainsError::Syntax {
+                    position, message, ..
+                } => {
+                    assert_eq!(
+                        (position.line, position.col),
+                        (Some(at.0), Some(at.1)),
+                        "{}: {e}",
+                        p.display()
+                    );
+                    assert!(message.contains(field), "{}: {e}", p.display());
+                }
+                _ => panic!("{}: {e:?}", p.display()),
+            }
         } else {
             let field = expect
                 .strip_prefix("refused ")

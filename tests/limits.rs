@@ -39,11 +39,17 @@ fn each_limit_names_its_field_and_can_be_raised() {
     let (f, _, m) = refused("(grains: (count: 5000000), limits: (max_memory_mib: 1000))");
     assert_eq!(f, "grains.count", "{m}");
     assert!(m.contains("MiB") && m.contains("max_memory_mib"), "{m}");
-    // an in-memory series of 1.6e11 rows
+    // an in-memory series of 1.6e9 rows (within max_steps, above max_samples)
     let (f, _, m) =
-        refused("(run: (strain: 1e6, steady: None), observables: [TimeSeries(every: 1)])");
+        refused("(run: (strain: 1e4, steady: None), observables: [TimeSeries(every: 1)])");
     assert_eq!(f, "observables[0].every", "{m}");
     assert!(m.contains("max_samples"), "{m}");
+    // 1.6e11 steps: the run is too long whatever its series, and the field
+    // that asked for the steps is blamed before the series' rows
+    let (f, _, m) =
+        refused("(run: (strain: 1e6, steady: None), observables: [TimeSeries(every: 1)])");
+    assert_eq!(f, "run.strain", "{m}");
+    assert!(m.contains("max_steps"), "{m}");
     // bins of a profile against the cell
     let (f, _, m) = refused("(observables: [Profiles(bin_width: 1e-5)])");
     assert_eq!(f, "observables[0].bin_width", "{m}");

@@ -4,13 +4,15 @@
 use crate::error::Position;
 
 /// Locate a dotted field path such as `contact.restitution` or
-/// `forcing[1].amplitude` in RON source. Each key is searched after the
-/// position of the previous one; `name[k]` skips to the k-th element of a
-/// list. Returns a position without line/column when the field is absent
-/// (its default was used).
+/// `forcing[1].amplitude` in RON source. The first key is a field of the
+/// file's top-level struct (a key of the same name nested deeper, inside a
+/// zone or a comment, is not it); each later key is searched among the
+/// direct children of the previous one's value; `name[k]` skips to the
+/// k-th element of a list. Returns a position without line/column when the
+/// field is absent (its default was used).
 pub fn locate_field(src: &str, path: &str) -> Position {
     let bytes = src.as_bytes();
-    let mut from = 0usize;
+    let mut from = root_start(bytes);
     let mut last = None;
     for part in path.split('.') {
         let (key, index) = match part.find('[') {
@@ -20,7 +22,7 @@ pub fn locate_field(src: &str, path: &str) -> Position {
             ),
             None => (part, None),
         };
-        match find_key(src, key, from, last.is_some()) {
+        match find_key(src, key, from, true) {
             Some(p) => {
                 from = p + key.len();
                 last = Some(p);
@@ -38,6 +40,36 @@ pub fn locate_field(src: &str, path: &str) -> Position {
         }
     }
     last.map(|p| to_pos(bytes, p)).unwrap_or_default()
+}
+
+/// Offset where the top-level value starts: after leading whitespace,
+/// comments and `#![enable(…)]` attributes (whose brackets are not the
+/// struct's).
+fn root_start(b: &[u8]) -> usize {
+    let mut i = 0;
+    while i < b.len() {
+        if b[i].is_ascii_whitespace() {
+            i += 1;
+        } else if b[i..].starts_with(b"//") {
+            while i < b.len() && b[i] != b'\n' {
+                i += 1;
+            }
+        } else if b[i..].starts_with(b"/*") {
+            i += 2;
+            while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
+                i += 1;
+            }
+            i += 2;
+        } else if b[i..].starts_with(b"#!") {
+            while i < b.len() && b[i] != b']' {
+                i += 1;
+            }
+            i += 1;
+        } else {
+            break;
+        }
+    }
+    i.min(b.len())
 }
 
 fn is_ident(c: u8) -> bool {
@@ -184,5 +216,24 @@ mod tests {
         assert_eq!(p.line, Some(6));
         assert_eq!(p.col, Some(41));
         assert_eq!(locate_field(src, "contact.friction"), Position::default());
+    }
+
+    /// A top-level key is not found nested in another field or a comment
+    /// (a fuzzed file with `observables` spliced into a zone located
+    /// `observables[2]` inside the zone, found nothing there, and lost its
+    /// position); attributes before the struct are skipped.
+    #[test]
+    fn top_level_keys_are_the_structs_own() {
+        let src = "#![enable(implicit_some)]\n// observables: none here\n(\n  forcing: [Zone(observables: [A, B])],\n  observables: [\n    A(every: 1),\n    B(every: 2),\n    C(bin_width: 1.0),\n  ],\n)";
+        let p = locate_field(src, "observables[2].bin_width");
+        assert_eq!((p.line, p.col), (Some(8), Some(7)));
+        let p = locate_field(src, "observables[0]");
+        assert_eq!((p.line, p.col), (Some(6), Some(5)));
+        assert_eq!(
+            locate_field(src, "forcing[0].amplitude"),
+            Position::default()
+        );
+        let p = locate_field(src, "forcing[0].observables");
+        assert_eq!(p.line, Some(4));
     }
 }

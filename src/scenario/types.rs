@@ -419,6 +419,7 @@ pub enum Scale {
 
 /// The z profile of a zone, in the coordinate u = z − z_anchor − offset.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Profile {
     /// exp(−u²/2σ²), evaluated out to |u| < 8σ (beyond, below 1.3e-14).
     Gaussian {
@@ -470,6 +471,7 @@ fn per_mass() -> Scale {
 
 /// A forcing entry: the paper's two set-ups by name, or a generic zone.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum Forcing {
     /// The gravity-like Gaussian buffers of the supplement: f_z = f̂ m [−G(z−H+H_g/2) + G(z+H−H_g/2)].
     BufferLayers {
