@@ -55,6 +55,25 @@ impl Ctx<'_> {
             message: message.into(),
         }
     }
+    /// An error about `fields[0]`, blamed on the first of `fields` written
+    /// in the file: when `fields[0]` holds its default, the given field
+    /// that made the default impossible is named (with the default's name
+    /// in the message).
+    fn err_among(&self, fields: &[&str], message: impl Into<String>) -> GrainsError {
+        let given = fields
+            .iter()
+            .find(|f| super::locate_field(self.src, f).line.is_some())
+            .unwrap_or(&fields[0]);
+        let message = message.into();
+        if *given == fields[0] {
+            self.err(given, message)
+        } else {
+            self.err(
+                given,
+                format!("makes the default `{}` impossible: it {message}", fields[0]),
+            )
+        }
+    }
     fn positive(&self, field: &str, v: f64) -> Result<(), GrainsError> {
         if v.is_finite() && v > 0.0 && v.is_normal() {
             Ok(())
@@ -226,8 +245,13 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
     c.positive("cell.width", cell.width)?;
     let reach = d_max + t.skin;
     if cell.width < 3.0 * reach {
-        return Err(c.err(
-            "cell.width",
+        return Err(c.err_among(
+            &[
+                "cell.width",
+                "time.skin",
+                "grains.polydispersity",
+                "grains.diameter",
+            ],
             format!(
                 "must be at least 3 (d_max + skin) = {:.3} for the periodic cell list, got {}",
                 3.0 * reach,
@@ -241,8 +265,12 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
     let phi_max = PI * mean_d2 / (2.0 * 3f64.sqrt() * d_max * d_max);
     let phi_cap = if cell.allow_overlaps { 0.95 } else { phi_max };
     if !(phi0 > 0.0 && phi0 <= phi_cap) {
-        return Err(c.err(
-            "cell.initial_packing_fraction",
+        return Err(c.err_among(
+            &[
+                "cell.initial_packing_fraction",
+                "grains.polydispersity",
+                "cell.allow_overlaps",
+            ],
             format!(
                 "must be in (0, {phi_cap:.3}] so that the {} grains fit the cell without overlap (set cell.allow_overlaps: true for an overlapping start, up to 0.95), got {phi0}",
                 g.count
