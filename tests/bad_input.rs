@@ -956,9 +956,10 @@ fn invalid_display_has_origin_line_col_prefix() {
 }
 
 #[test]
-fn default_valued_field_has_no_position() {
-    // the invalid value is implied, not written: the error still names the
-    // field, with a position that says it was not found in the text
+fn default_made_impossible_blames_the_given_field() {
+    // the invalid value is implied, not written (the default cell.width 40
+    // is too narrow for a skin of 15): the error names the given field that
+    // made the default impossible, at its position, and the default by name
     let src = "\
 (
   name: \"narrow\",
@@ -966,9 +967,12 @@ fn default_valued_field_has_no_position() {
 )
 ";
     let e = load_err(src);
-    assert_eq!(e.field(), Some("cell.width"), "{e}");
+    assert_eq!(e.field(), Some("time.skin"), "{e}");
+    assert!(e.to_string().contains("`cell.width`"), "{e}");
     match e {
-        GrainsError::Invalid { position, .. } => assert_eq!(position, Position::default()),
+        GrainsError::Invalid { position, .. } => {
+            assert_eq!((position.line, position.col), (Some(3), Some(10)))
+        }
         other => panic!("expected Invalid, got {other:?}"),
     }
 }
@@ -977,7 +981,7 @@ fn default_valued_field_has_no_position() {
 fn absent_field_is_not_located_in_a_later_section() {
     // `cell.width` is not written (its default 40 is too narrow for a skin of
     // 15); the `width:` of the micro-rheometer further down is another field
-    // and must not be reported as its position
+    // and must not be reported as its position: the error goes to the skin
     let src = "\
 (
   name: \"narrow\",
@@ -989,12 +993,12 @@ fn absent_field_is_not_located_in_a_later_section() {
 )
 ";
     let e = load_err(src);
-    assert_eq!(e.field(), Some("cell.width"), "{e}");
+    assert_eq!(e.field(), Some("time.skin"), "{e}");
     match e {
         GrainsError::Invalid { position, .. } => assert_eq!(
-            position,
-            Position::default(),
-            "cell.width is absent from the text, yet located at {position}"
+            position.line,
+            Some(4),
+            "blamed at {position}, not the skin's line"
         ),
         other => panic!("expected Invalid, got {other:?}"),
     }
