@@ -707,163 +707,86 @@ pub fn print_scale_table(points: &[ScalePoint]) {
 
 /// Plot the scaling curve: ns per particle-step against N (log) per thread
 /// count, and peak bytes per grain against N, into a PNG.
-pub fn plot_scale(points: &[ScalePoint], path: &Path) -> Result<(), String> {
-    use plotters::prelude::*;
-    use plotters::style::FontStyle;
-    let _ = plotters::style::register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        include_bytes!("../assets/fonts/DejaVuSans.ttf"),
-    );
-    let e = |e: &dyn std::fmt::Display| e.to_string();
-    let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let (top, bottom) = root.split_vertically(500);
+pub fn plot_scale(points: &[ScalePoint], path: &Path) -> Result<(), GrainsError> {
+    use crate::plot::{Panel, PanelKind, Series, Style};
     let mut threads: Vec<usize> = points.iter().map(|p| p.report.threads).collect();
     threads.sort_unstable();
     threads.dedup();
-    let nmin = points
+    let n_of = |p: &ScalePoint| p.report.n_grains as f64;
+    let nmin = points.iter().map(n_of).fold(f64::INFINITY, f64::min);
+    let nmax = points.iter().map(n_of).fold(0.0, f64::max);
+    // line and symbols of one colour, the legend on the line
+    let curve = |out: &mut Vec<Series>, label: &str, pts: Vec<(f64, f64)>, c: usize| {
+        let (x, y): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
+        out.push(Series::line(label, x.clone(), y.clone(), Style::Line, c));
+        out.push(Series::points("", x, y, None, c));
+    };
+    let colours = [2, 1, 3]; // blue, red, green
+    let mut cost = Vec::new();
+    for (ci, &t) in threads.iter().enumerate() {
+        let pts = points
+            .iter()
+            .filter(|p| p.report.threads == t)
+            .map(|p| (n_of(p), p.report.ns_per_particle_step))
+            .collect();
+        curve(
+            &mut cost,
+            &format!("{t} thread(s)"),
+            pts,
+            colours[ci % colours.len()],
+        );
+    }
+    let bmax = points
         .iter()
-        .map(|p| p.report.n_grains as f64)
-        .fold(f64::INFINITY, f64::min);
-    let nmax = points
-        .iter()
-        .map(|p| p.report.n_grains as f64)
-        .fold(0.0, f64::max);
-    let ymax = points
-        .iter()
-        .map(|p| p.report.ns_per_particle_step)
-        .fold(0.0, f64::max)
-        * 1.25;
-    let colors = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-    ];
-    let xr = (nmin / 1.5)..(nmax * 1.5);
-    {
-        let mut chart = ChartBuilder::on(&top)
-            .caption(
-                "grains: cost per particle-step vs N (wider cells)",
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(xr.clone().log_scale(), 0.0..ymax)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("mobile grains N")
-            .y_desc("wall ns per particle-step")
-            .x_label_formatter(&|x| format!("{x:.0e}"))
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(|x| e(&x))?;
-        for (ci, &t) in threads.iter().enumerate() {
-            let c = colors[ci % colors.len()];
-            let pts: Vec<(f64, f64)> = points
+        .map(|p| p.report.peak_bytes_per_grain.min(5000.0))
+        .fold(500.0, f64::max)
+        * 1.2;
+    let mut memory = Vec::new();
+    if let Some(&t) = threads.first() {
+        let of = |f: fn(&BenchReport) -> f64| -> Vec<(f64, f64)> {
+            points
                 .iter()
                 .filter(|p| p.report.threads == t)
-                .map(|p| (p.report.n_grains as f64, p.report.ns_per_particle_step))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-                .map_err(|x| e(&x))?
-                .label(format!("{t} thread(s)"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
-                .map_err(|x| e(&x))?;
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+                .map(|p| (n_of(p), f(&p.report).min(bmax)))
+                .collect()
+        };
+        curve(
+            &mut memory,
+            "whole process",
+            of(|r| r.peak_bytes_per_grain),
+            2,
+        );
+        curve(
+            &mut memory,
+            "the cell (peak − RSS before building it)",
+            of(|r| r.incremental_bytes_per_grain),
+            3,
+        );
     }
-    {
-        let bmax = points
-            .iter()
-            .map(|p| p.report.peak_bytes_per_grain.min(5000.0))
-            .fold(500.0, f64::max)
-            * 1.2;
-        let mut chart = ChartBuilder::on(&bottom)
-            .caption("peak memory (VmHWM) per mobile grain", ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(xr.log_scale(), 0.0..bmax)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("mobile grains N")
-            .y_desc("bytes per grain")
-            .x_label_formatter(&|x| format!("{x:.0e}"))
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(|x| e(&x))?;
-        let t = threads[0];
-        let pts: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| p.report.threads == t)
-            .map(|p| {
-                (
-                    p.report.n_grains as f64,
-                    p.report.peak_bytes_per_grain.min(bmax),
-                )
-            })
-            .collect();
-        let pts2: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| p.report.threads == t)
-            .map(|p| {
-                (
-                    p.report.n_grains as f64,
-                    p.report.incremental_bytes_per_grain.min(bmax),
-                )
-            })
-            .collect();
-        let c0 = colors[0];
-        let c1 = colors[2];
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c0.stroke_width(2)))
-            .map_err(|x| e(&x))?
-            .label("whole process")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c0.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c0.filled())))
-            .map_err(|x| e(&x))?;
-        chart
-            .draw_series(LineSeries::new(pts2.clone(), c1.stroke_width(2)))
-            .map_err(|x| e(&x))?
-            .label("the cell (peak − RSS before building it)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c1.stroke_width(2)));
-        chart
-            .draw_series(pts2.iter().map(|&p| Circle::new(p, 4, c1.filled())))
-            .map_err(|x| e(&x))?;
-        chart
-            .draw_series(LineSeries::new(
-                vec![(nmin / 1.5, 500.0), (nmax * 1.5, 500.0)],
-                BLACK.mix(0.5),
-            ))
-            .map_err(|x| e(&x))?
-            .label("target at N = 1e6: 500 B")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
+    memory.push(Series::line(
+        "target at N = 1e6: 500 B",
+        vec![nmin / 1.5, nmax * 1.5],
+        vec![500.0, 500.0],
+        Style::Dashed,
+        0,
+    ));
+    let panels = [
+        PanelKind::Plot(Panel {
+            title: "grains: cost per particle-step vs N (wider cells)".into(),
+            xlabel: "mobile grains N".into(),
+            ylabel: "wall ns per particle-step".into(),
+            series: cost,
+            log_x: true,
+            log_y: false,
+        }),
+        PanelKind::Plot(Panel {
+            title: "peak memory (VmHWM) per mobile grain".into(),
+            xlabel: "mobile grains N".into(),
+            ylabel: "bytes per grain".into(),
+            series: memory,
+            log_x: true,
+            log_y: false,
+        }),
+    ];
+    crate::plot::draw(path, &panels, 1, (900, 900))
 }

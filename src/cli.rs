@@ -351,6 +351,8 @@ fn run(a: RunArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
     // checkpoint, finish the files, status `interrupted`, exit 128 + N
     let signals = crate::signals::StopSignals::install();
     let stop = signals.stop.clone();
+    // SIGUSR1: draw the PNGs at the next chunk, go on running
+    crate::signals::on_draw_request(sim.draw_request());
     eprintln!(
         "grains: {} ({} grains, dt = {:.3e}, {}) -> {}",
         l.origin,
@@ -601,10 +603,7 @@ fn bench(a: BenchArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
         let points = crate::bench::run_scale(&l, &factors, &scale_threads, &opts, min_steps)?;
         crate::bench::print_scale_table(&points);
         if let Some(p) = &plot {
-            crate::bench::plot_scale(&points, p).map_err(|m| GrainsError::Io {
-                message: format!("cannot plot: {m}"),
-                path: p.display().to_string(),
-            })?;
+            crate::bench::plot_scale(&points, p)?;
             println!("plot written to {}", p.display());
         }
         if let Some(p) = &json {

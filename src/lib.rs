@@ -24,6 +24,7 @@ pub mod fuzz;
 pub mod integrate;
 pub mod observe;
 pub mod output;
+pub mod plot;
 pub mod plugin;
 pub mod prepare;
 pub mod scenario;

@@ -1,6 +1,11 @@
-//! The run folder: CSV files flushed as they are written, atomic rewrites,
-//! and `meta.json`.
+//! The one place grains writes run-folder files: CSV files flushed as they
+//! are written ([`CsvFile`]), files rewritten whole through a temporary and
+//! a rename ([`write_atomic`], [`write_file`], [`write_json`]), and
+//! `meta.json` read back ([`read_meta`]). A failed write is a
+//! [`GrainsError::Io`] naming the file ([`io_error`]). Pictures are drawn
+//! by [`crate::plot`].
 
+use crate::error::GrainsError;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -162,4 +167,24 @@ pub fn write_atomic(path: &Path, contents: &str) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     r
+}
+
+/// The error of a file that could not be written: a [`GrainsError::Io`]
+/// naming it.
+pub fn io_error(path: &Path, e: impl std::fmt::Display) -> GrainsError {
+    GrainsError::Io {
+        message: format!("cannot write: {e}"),
+        path: path.display().to_string(),
+    }
+}
+
+/// [`write_atomic`], a failure being a [`GrainsError::Io`] naming the file.
+pub fn write_file(path: &Path, contents: &str) -> Result<(), GrainsError> {
+    write_atomic(path, contents).map_err(|e| io_error(path, e))
+}
+
+/// A value as pretty-printed JSON, written atomically ([`write_file`]).
+pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), GrainsError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| io_error(path, e))?;
+    write_file(path, &text)
 }

@@ -24,7 +24,12 @@
 //! - the end of a run: [`SimPlugin::finish`] writes what the plugin writes
 //!   once (files rewritten from accumulators); its error makes the run
 //!   `failed` and is listed in `meta.json`'s `output_errors`. Nothing is
-//!   written from `Drop`.
+//!   written from `Drop`;
+//! - pictures: [`SimPlugin::draw`] draws the plugin's PNGs from its state
+//!   (through [`crate::plot`]), after `finish` at the end of a run and
+//!   whenever a draw is requested mid-run
+//!   ([`crate::sim::Simulation::draw`], `SIGUSR1` to `grains run`), never
+//!   at every write of its CSV files.
 
 use crate::checkpoint::{Persisted, check_fn, component_fns, resource_fns};
 use crate::error::GrainsError;
@@ -52,6 +57,15 @@ pub trait SimPlugin: Send + Sync {
     /// (an [`GrainsError::Io`] naming the file) makes the run `failed`.
     fn finish(&self, f: &mut SimFinish) -> Result<(), GrainsError> {
         let _ = f;
+        Ok(())
+    }
+    /// Draw the plugin's pictures (PNGs) from its state in `world`: called
+    /// after every plugin's `finish` at the end of a run, and when a draw
+    /// is requested mid-run ([`crate::sim::Simulation::draw`]). An error (a
+    /// [`GrainsError::Io`] naming the file) at the end makes the run
+    /// `failed`.
+    fn draw(&self, world: &World) -> Result<(), GrainsError> {
+        let _ = world;
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! The signals that stop a run cleanly (SIGINT, SIGTERM, SIGHUP), and which
 //! one arrived, so that the exit status can say it (128 + the signal number,
-//! the shell's convention: 130 for Ctrl-C, 143 for SIGTERM).
+//! the shell's convention: 130 for Ctrl-C, 143 for SIGTERM); and SIGUSR1,
+//! which asks a running `grains run` to draw its pictures now.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -36,6 +37,13 @@ impl StopSignals {
             s => Some(s as i32),
         }
     }
+}
+
+/// Set `flag` on `SIGUSR1` (the run loop then draws the pictures and clears
+/// it, see [`crate::sim::Simulation::draw_request`]); a handler that cannot
+/// be installed leaves the signal's default action in place.
+pub fn on_draw_request(flag: Arc<AtomicBool>) {
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGUSR1, flag);
 }
 
 /// The signal's name, for messages.

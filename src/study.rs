@@ -1464,22 +1464,9 @@ pub fn write_outputs(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, GrainsEr
     std::fs::write(&p, serde_json::to_string_pretty(study).unwrap()).map_err(|e| io_err(e, &p))?;
     out.push(p);
     let p = dir.join("accuracy_pareto.png");
-    plot(study, &p).map_err(|m| io_err(m, &p))?;
+    plot(study, &p)?;
     out.push(p);
     Ok(out)
-}
-
-static FONT: std::sync::Once = std::sync::Once::new();
-
-/// Register the bundled DejaVu Sans as "sans-serif" (once per process).
-fn ensure_font() {
-    FONT.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            plotters::style::FontStyle::Normal,
-            include_bytes!("../assets/fonts/DejaVuSans.ttf"),
-        );
-    });
 }
 
 /// A point of a plot: wall time, value, error bar half-width, axis, label.
@@ -1506,16 +1493,6 @@ fn pareto(pts: &[Pt]) -> Vec<(f64, f64)> {
     front
 }
 
-fn seconds_label(x: f64) -> String {
-    if x >= 10.0 {
-        format!("{x:.0}")
-    } else if x >= 1.0 {
-        format!("{x:.1}")
-    } else {
-        format!("{x:.2}")
-    }
-}
-
 fn label(axis: StudyAxis, v: f64) -> String {
     match axis {
         StudyAxis::Dt => format!("1/{:.0}", 1.0 / v),
@@ -1525,30 +1502,20 @@ fn label(axis: StudyAxis, v: f64) -> String {
     }
 }
 
+/// The palette colour of an axis's runs (blue, red, green, purple).
+fn axis_colour(a: StudyAxis) -> usize {
+    match a {
+        StudyAxis::Dt => 2,
+        StudyAxis::Stiffness => 1,
+        StudyAxis::Skin => 3,
+        StudyAxis::Restitution => 4,
+    }
+}
+
 /// Draw the accuracy-against-cost plots (one panel per observable: |Δ|
 /// against the run time of [`RunResult::cost_seconds`], error bars ±2σ, the Pareto front dashed) into a PNG.
-pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
-    use plotters::prelude::*;
-    ensure_font();
-    let e = |x: &dyn std::fmt::Display| x.to_string();
-    let root = BitMapBackend::new(path, (1500, 1000)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root
-        .titled(
-            &format!(
-                "grains study accuracy — {} ({} grains, V = {}): error vs run time, bars ±2σ, dashed: Pareto front",
-                study.scenario, study.n_grains, study.speed
-            ),
-            ("sans-serif", 20),
-        )
-        .map_err(|x| e(&x))?;
-    let panels = root.split_evenly((2, 3));
-    let colours = |a: StudyAxis| match a {
-        StudyAxis::Dt => RGBColor(31, 119, 180),
-        StudyAxis::Stiffness => RGBColor(214, 39, 40),
-        StudyAxis::Skin => RGBColor(44, 160, 44),
-        StudyAxis::Restitution => RGBColor(148, 103, 189),
-    };
+pub fn plot(study: &Study, path: &Path) -> Result<(), GrainsError> {
+    use crate::plot::{Panel, PanelKind, Series, Style, TextPanel};
     type Get = fn(&StudyRow, &RunResult) -> (f64, f64);
     let specs: [(&str, bool, Get); 5] = [
         ("|Δμ_eff|", false, |r, _| (r.mu.delta.abs(), r.mu.sigma)),
@@ -1563,18 +1530,14 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             (run.closure.value, run.closure.error)
         }),
     ];
-    let tmin = study
-        .runs
-        .iter()
-        .map(|r| r.cost_seconds())
-        .fold(f64::INFINITY, f64::min);
-    let tmax = study
-        .runs
-        .iter()
-        .map(|r| r.cost_seconds())
-        .fold(0.0, f64::max);
-    let xr = (tmin / 1.3)..(tmax * 1.3);
-    for (k, (name, log, get)) in specs.iter().enumerate() {
+    let axes = [
+        StudyAxis::Dt,
+        StudyAxis::Stiffness,
+        StudyAxis::Skin,
+        StudyAxis::Restitution,
+    ];
+    let mut panels = Vec::new();
+    for (name, log, get) in specs.iter() {
         let pts: Vec<Pt> = study
             .rows
             .iter()
@@ -1592,112 +1555,35 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             })
             .filter(|p| p.y.is_finite())
             .collect();
-        let area = &panels[k];
-        let ymax = pts
-            .iter()
-            .map(|p| p.y + if p.e.is_finite() { p.e } else { 0.0 })
-            .fold(0.0, f64::max)
-            .max(1e-12)
-            * 1.15;
-        let mut cb = ChartBuilder::on(area);
-        cb.caption(*name, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70);
-        if *log {
-            let ymin = pts
-                .iter()
-                .map(|p| p.y)
-                .filter(|y| *y > 0.0)
-                .fold(f64::INFINITY, f64::min)
-                .min(ymax)
-                / 3.0;
-            let mut chart = cb
-                .build_cartesian_2d(xr.clone().log_scale(), (ymin..ymax * 2.0).log_scale())
-                .map_err(|x| e(&x))?;
-            chart
-                .configure_mesh()
-                .x_desc("run time on one core: CPU seconds per run")
-                .x_labels(8)
-                .x_label_formatter(&|x| seconds_label(*x))
-                .light_line_style(WHITE)
-                .y_label_formatter(&|y| format!("{y:.0e}"))
-                .label_style(("sans-serif", 13))
-                .draw()
-                .map_err(|x| e(&x))?;
-            for p in &pts {
-                let c = colours(p.axis);
-                let lo = (p.y - p.e).max(ymin);
-                if p.e.is_finite() {
-                    chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(p.t, lo), (p.t, p.y + p.e)],
-                            c.stroke_width(1),
-                        )))
-                        .map_err(|x| e(&x))?;
-                }
-                chart
-                    .draw_series(std::iter::once(
-                        EmptyElement::at((p.t, p.y))
-                            + Circle::new((0, 0), 4, c.filled())
-                            + Text::new(
-                                p.label.clone(),
-                                (6, -14),
-                                ("sans-serif", 13).into_font().color(&c),
-                            ),
-                    ))
-                    .map_err(|x| e(&x))?;
+        let mut series = Vec::new();
+        for a in axes {
+            let of: Vec<&Pt> = pts.iter().filter(|p| p.axis == a).collect();
+            if of.is_empty() {
+                continue;
             }
-            let front = pareto(&pts);
-            chart
-                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
-                .map_err(|x| e(&x))?;
-        } else {
-            let mut chart = cb
-                .build_cartesian_2d(xr.clone().log_scale(), 0.0..ymax)
-                .map_err(|x| e(&x))?;
-            chart
-                .configure_mesh()
-                .x_desc("run time on one core: CPU seconds per run")
-                .x_labels(8)
-                .x_label_formatter(&|x| seconds_label(*x))
-                .light_line_style(WHITE)
-                .y_label_formatter(&|y| format!("{y:.2e}"))
-                .label_style(("sans-serif", 13))
-                .draw()
-                .map_err(|x| e(&x))?;
-            for p in &pts {
-                let c = colours(p.axis);
-                if p.e.is_finite() {
-                    chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(p.t, (p.y - p.e).max(0.0)), (p.t, p.y + p.e)],
-                            c.stroke_width(1),
-                        )))
-                        .map_err(|x| e(&x))?;
-                }
-                chart
-                    .draw_series(std::iter::once(
-                        EmptyElement::at((p.t, p.y))
-                            + Circle::new((0, 0), 4, c.filled())
-                            + Text::new(
-                                p.label.clone(),
-                                (6, -14),
-                                ("sans-serif", 13).into_font().color(&c),
-                            ),
-                    ))
-                    .map_err(|x| e(&x))?;
-            }
-            let front = pareto(&pts);
-            chart
-                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
-                .map_err(|x| e(&x))?;
+            series.push(
+                Series::points(
+                    "",
+                    of.iter().map(|p| p.t).collect(),
+                    of.iter().map(|p| p.y).collect(),
+                    Some(of.iter().map(|p| p.e).collect()),
+                    axis_colour(a),
+                )
+                .with_marks(of.iter().map(|p| p.label.clone()).collect()),
+            );
         }
+        let (x, y): (Vec<f64>, Vec<f64>) = pareto(&pts).into_iter().unzip();
+        series.push(Series::line("", x, y, Style::Dashed, 0));
+        panels.push(PanelKind::Plot(Panel {
+            title: name.to_string(),
+            xlabel: "run time on one core: CPU seconds per run".into(),
+            ylabel: String::new(),
+            series,
+            log_x: true,
+            log_y: *log,
+        }));
     }
-    // legend panel
-    let legend = &panels[5];
-    let mut y = 40;
-    for (a, txt) in [
+    let mut lines: Vec<(Option<usize>, String)> = [
         (
             StudyAxis::Dt,
             "dt/t_osc varied (k_n/P, skin, e at the scenario's)",
@@ -1714,16 +1600,10 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             StudyAxis::Restitution,
             "e varied (against the scenario's e)",
         ),
-    ] {
-        let c = colours(a);
-        legend
-            .draw(&Circle::new((30, y), 6, c.filled()))
-            .map_err(|x| e(&x))?;
-        legend
-            .draw(&Text::new(txt, (45, y - 8), ("sans-serif", 16)))
-            .map_err(|x| e(&x))?;
-        y += 32;
-    }
+    ]
+    .into_iter()
+    .map(|(a, t)| (Some(axis_colour(a)), t.to_string()))
+    .collect();
     for txt in [
         "errors against the finest run of each axis".to_string(),
         "(smallest dt, stiffest contact, smallest skin; e: the scenario's);".to_string(),
@@ -1732,13 +1612,14 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
         "closure: the value itself, not a difference".to_string(),
         format!("study wall time {:.0} s", study.wall_seconds),
     ] {
-        legend
-            .draw(&Text::new(txt, (20, y - 8), ("sans-serif", 15)))
-            .map_err(|x| e(&x))?;
-        y += 24;
+        lines.push((None, txt));
     }
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
+    panels.push(PanelKind::Text(TextPanel { lines }));
+    let title = format!(
+        "grains study accuracy — {} ({} grains, V = {}): error vs run time, bars ±2σ, dashed: Pareto front",
+        study.scenario, study.n_grains, study.speed
+    );
+    crate::plot::draw_titled(path, Some(&title), &panels, 3, (1500, 1000))
 }
 
 /// Print the study as a table, one line per axis point.

@@ -26,7 +26,7 @@
 //! Lees–Edwards μ_c, not the walled 0.248; docs/reproduction.md).
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style};
+use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput};
 use crate::error::GrainsError;
 use crate::theory::fit::{fit_linear_rheology, fit_local};

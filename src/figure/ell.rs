@@ -19,7 +19,7 @@
 //!   `nu_free_mu_c`), a check of the calibrated μ_c.
 
 use super::data::{Numbers, RunData, Val, homogeneous_half_width, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style};
+use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for};
 use crate::error::GrainsError;
 use crate::observe::fits::POOR_CHI2_DOF;

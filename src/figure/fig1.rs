@@ -9,7 +9,7 @@
 //! Runs are told apart by their μ_p (frictional when > 0).
 
 use super::data::{Numbers, RunData, write_text};
-use super::draw::{Panel, PanelKind, Series, Style};
+use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for};
 use crate::error::GrainsError;
 use crate::observe::fits::fit_cosh;

@@ -18,7 +18,7 @@
 //! paper's protocol; both are reported.
 
 use super::data::{Numbers, RunData, homogeneous_half_width, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style};
+use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
 use crate::observe::fits::interpolate;

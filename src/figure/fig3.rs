@@ -11,7 +11,7 @@
 //! (γ̇_m has the sign of Y_m).
 
 use super::data::{Numbers, RunData, write_columns};
-use super::draw::{Panel, PanelKind, Series, Style};
+use crate::plot::{Panel, PanelKind, Series, Style};
 use super::fig2::{MrRun, analyse_mr, half_height};
 use super::plan::PlannedRun;
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};

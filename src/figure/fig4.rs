@@ -8,7 +8,7 @@
 //! large kurtosis), the most probable δΓ̇/γ̇, and the fraction of event times.
 
 use super::data::{Numbers, Table, write_text};
-use super::draw::{Image, Panel, PanelKind, Series, Style};
+use crate::plot::{Image, Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput};
 use crate::error::GrainsError;
 

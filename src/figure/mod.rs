@@ -26,7 +26,6 @@
 
 pub mod calibration;
 pub mod data;
-pub mod draw;
 pub mod dry_run;
 pub mod ell;
 pub mod fig1;
@@ -225,14 +224,14 @@ impl FigureOutput {
     pub(crate) fn finish(
         dir: PathBuf,
         name: FigureName,
-        panels: &[draw::PanelKind],
+        panels: &[crate::plot::PanelKind],
         (ncols, size): (usize, (u32, u32)),
         csv: Vec<PathBuf>,
         numbers: Numbers,
         runs: Vec<RunOutcome>,
     ) -> Result<Self, GrainsError> {
         let png = dir.join(format!("{}.png", name.name()));
-        draw::draw(&png, panels, ncols, size)?;
+        crate::plot::draw(&png, panels, ncols, size)?;
         Ok(Self {
             dir,
             png,

@@ -17,13 +17,16 @@
 //! `gammadot_timeseries.csv`, `gammadot_spacetime.csv` (+ PNG, blue −40 γ̇ to
 //! red +40 γ̇), `gammadot_pdf.csv` (+ PNG on log axes: ⟨Γ̇⟩, δΓ̇, and δΓ̇ at
 //! the times |⟨Γ̇⟩| ≥ `event_threshold` · γ̇) and `gammadot_summary.csv`
-//! (block-averaged means with errors).
+//! (block-averaged means with errors). The CSV files are rewritten every
+//! `write_every` samples and at the end of the run; the PNGs are drawn at
+//! the end of the run and on request (`SimPlugin::draw`).
 
 use super::blocks::{Estimate, block_average};
-use super::plot::{Curve, plot_curves, plot_image};
+use crate::plot::{Curve, plot_curves, plot_image};
 use super::rheology::cell_of;
 use crate::clock::{Clock, Phase};
-use crate::output::write_atomic;
+use crate::error::GrainsError;
+use crate::output::write_file;
 use crate::scenario::{GammaReference, ShearRateFieldSpec};
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;
@@ -544,15 +547,15 @@ impl ShearRateField {
         [histogram(&m, nb), histogram(&s, nb), histogram(&ev, nb)]
     }
 
-    /// Write every output into the run folder.
-    pub fn write(&self) -> Result<(), String> {
+    /// Write the CSV files into the run folder (the PNGs are drawn by
+    /// [`Self::draw`]).
+    pub fn write(&self) -> Result<(), GrainsError> {
         let Some(dir) = &self.path else {
             return Ok(());
         };
         if self.times.is_empty() {
             return Ok(());
         }
-        let io = |e: std::io::Error| e.to_string();
         let g = self.gamma_ref();
         let sp = &self.spec;
         let head = format!(
@@ -582,7 +585,7 @@ impl ShearRateField {
                 self.sd[k] / g
             ));
         }
-        write_atomic(&dir.join("gammadot_timeseries.csv"), &s).map_err(io)?;
+        write_file(&dir.join("gammadot_timeseries.csv"), &s)?;
         // summary
         let (a, b, len) = self.summary();
         let mut s = head.clone();
@@ -593,7 +596,7 @@ impl ShearRateField {
             "mean,{:.8e},{:.3e},sqrt(P/rho)/d\nsd,{:.8e},{:.3e},sqrt(P/rho)/d\ngammadot_ref,{:.8e},0,sqrt(P/rho)/d\n",
             a.value, a.error, b.value, b.error, g
         ));
-        write_atomic(&dir.join("gammadot_summary.csv"), &s).map_err(io)?;
+        write_file(&dir.join("gammadot_summary.csv"), &s)?;
         // space-time
         let nx = self.nx_bins;
         let xw = self.spacetime_x_bin();
@@ -619,7 +622,43 @@ impl ShearRateField {
             }
             s.push('\n');
         }
-        write_atomic(&dir.join("gammadot_spacetime.csv"), &s).map_err(io)?;
+        write_file(&dir.join("gammadot_spacetime.csv"), &s)?;
+        // PDFs
+        let [pm, ps, pe] = self.pdfs();
+        let mut s = head;
+        s.push_str(&format!(
+            "# probability densities over time; 'events': times with |<Gamma_dot>| >= {} gamma_dot\n\
+             # units: gamma_dot, 1/gamma_dot\nquantity,x,pdf\n",
+            sp.event_threshold
+        ));
+        for (name, (x, p)) in [("mean", &pm), ("sd", &ps), ("sd_events", &pe)] {
+            for k in 0..x.len() {
+                s.push_str(&format!("{name},{:.6e},{:.6e}\n", x[k], p[k]));
+            }
+        }
+        write_file(&dir.join("gammadot_pdf.csv"), &s)?;
+        Ok(())
+    }
+
+    /// Draw the space-time image, the PDFs and the time series of
+    /// [`Self::write`] as PNGs into the run folder (at the end of the run
+    /// and on request, not at every write).
+    pub fn draw(&self) -> Result<(), GrainsError> {
+        let Some(dir) = &self.path else {
+            return Ok(());
+        };
+        if self.times.is_empty() {
+            return Ok(());
+        }
+        let g = self.gamma_ref();
+        let sp = &self.spec;
+        let nx = self.nx_bins;
+        let xw = self.spacetime_x_bin();
+        let rows: Vec<Vec<f64>> = self
+            .spacetime
+            .chunks(nx.max(1))
+            .map(|r| r.iter().map(|v| v / g).collect())
+            .collect();
         let xe: Vec<f64> = (0..=nx).map(|b| b as f64 * xw).collect();
         // time axis in units of 1/γ̇
         let tg: Vec<f64> = self
@@ -653,20 +692,7 @@ impl ShearRateField {
             sp.colour_range,
             "Γdot/γdot",
         )?;
-        // PDFs
         let [pm, ps, pe] = self.pdfs();
-        let mut s = head;
-        s.push_str(&format!(
-            "# probability densities over time; 'events': times with |<Gamma_dot>| >= {} gamma_dot\n\
-             # units: gamma_dot, 1/gamma_dot\nquantity,x,pdf\n",
-            sp.event_threshold
-        ));
-        for (name, (x, p)) in [("mean", &pm), ("sd", &ps), ("sd_events", &pe)] {
-            for k in 0..x.len() {
-                s.push_str(&format!("{name},{:.6e},{:.6e}\n", x[k], p[k]));
-            }
-        }
-        write_atomic(&dir.join("gammadot_pdf.csv"), &s).map_err(io)?;
         let ev_label = format!("δΓdot/γdot when |⟨Γdot⟩| ≥ {} γdot", sp.event_threshold);
         plot_curves(
             &dir.join("gammadot_pdf.png"),
@@ -770,8 +796,8 @@ pub fn shear_rate_field_system(
     g.sample(&store, cell_of(&walls), clock.time, clock.strain);
     if g.times.len() as u64 % g.spec.write_every == 0 {
         if let Err(e) = g.write() {
-            eprintln!("grains: cannot write the Γ̇ outputs: {e}");
-            g.write_error = Some(e);
+            eprintln!("grains: {e}");
+            g.write_error = Some(e.to_string());
         }
     }
 }
@@ -794,15 +820,14 @@ impl crate::plugin::SimPlugin for ShearRateFieldPlugin {
             return Ok(());
         };
         // rewritten whole: a final write that succeeds repairs an earlier one
-        match g.write() {
-            Ok(()) => {
-                g.write_error = None;
-                Ok(())
-            }
-            Err(e) => Err(crate::GrainsError::Io {
-                message: e,
-                path: "Γ̇ outputs".into(),
-            }),
+        g.write()?;
+        g.write_error = None;
+        Ok(())
+    }
+    fn draw(&self, world: &World) -> Result<(), crate::GrainsError> {
+        match world.get_resource::<ShearRateField>() {
+            Some(g) => g.draw(),
+            None => Ok(()),
         }
     }
 }

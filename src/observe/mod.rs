@@ -7,7 +7,6 @@ pub mod fits;
 pub mod gammadot;
 pub mod network;
 pub mod pair_log;
-pub mod plot;
 pub mod profiles;
 pub mod rheology;
 pub mod snapshots;

@@ -28,19 +28,21 @@
 //!
 //! Every derived quantity, scalars but ℓ included, is evaluated on each
 //! block for its error bar. Bins are fixed in z relative to the instantaneous cell
-//! centre (z = 0 without walls). Outputs: `rheology.csv`,
-//! `rheology_scalars.csv` and PNGs, rewritten every `write_every` samples and
-//! when the simulation is dropped.
+//! centre (z = 0 without walls). Outputs: `rheology.csv` and
+//! `rheology_scalars.csv`, rewritten every `write_every` samples and at the
+//! end of the run (the plugin's `finish`); the PNGs of the profiles, drawn
+//! at the end of the run and on request (`SimPlugin::draw`).
 
 use super::blocks::{Blocks, Estimate};
 use super::fits;
 use super::network::Network;
-use super::plot::{Curve, plot_curves};
+use crate::plot::{Curve, plot_curves};
 use super::profiles::for_each_bin_area;
 use super::stress::{kinetic_stress, split_segment};
 use crate::broad_phase::NeighborList;
 use crate::clock::{Clock, Phase};
-use crate::output::write_atomic;
+use crate::error::GrainsError;
+use crate::output::write_file;
 use crate::scenario::RheologySpec;
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;
@@ -613,8 +615,9 @@ impl Rheology {
         }
     }
 
-    /// Write `rheology.csv`, `rheology_scalars.csv` and the PNGs into the run folder.
-    pub fn write(&self) -> Result<(), String> {
+    /// Write `rheology.csv` and `rheology_scalars.csv` into the run folder
+    /// (the PNGs are drawn by [`Self::draw`]).
+    pub fn write(&self) -> Result<(), GrainsError> {
         let Some(dir) = &self.path else {
             return Ok(());
         };
@@ -653,8 +656,7 @@ impl Rheology {
             }
             s.push('\n');
         }
-        let io = |e: std::io::Error| e.to_string();
-        write_atomic(&dir.join("rheology.csv"), &s).map_err(io)?;
+        write_file(&dir.join("rheology.csv"), &s)?;
         let mut t = head;
         t.push_str(
             "# units of each value are in the unit column; decorrelated = 1 when the blocking analysis \
@@ -670,11 +672,19 @@ impl Rheology {
             ));
         }
         t.push_str(&format!("mu_c,{:e},0,-,\n", self.mu_c.unwrap_or(f64::NAN)));
-        write_atomic(&dir.join("rheology_scalars.csv"), &t).map_err(io)?;
-        self.plots(&r, dir)
+        write_file(&dir.join("rheology_scalars.csv"), &t)
     }
 
-    fn plots(&self, r: &RheologyResult, dir: &std::path::Path) -> Result<(), String> {
+    /// Draw the profiles of [`Self::write`] as PNGs into the run folder
+    /// (at the end of the run and on request, not at every write).
+    pub fn draw(&self) -> Result<(), GrainsError> {
+        let Some(dir) = &self.path else {
+            return Ok(());
+        };
+        if self.blocks.total_n == 0 {
+            return Ok(());
+        }
+        let r = &self.result();
         let half = r.scalar("half_gap").value;
         // only bins between the walls
         let keep: Vec<usize> = (0..r.z.len()).filter(|&k| r.z[k].abs() <= half).collect();
@@ -810,8 +820,8 @@ pub fn rheology_system(
     r.sample_with(&store, &list, log.for_step(clock.step), cell_of(&walls));
     if r.blocks.total_n % r.spec.write_every == 0 {
         if let Err(e) = r.write() {
-            eprintln!("grains: cannot write the rheology outputs: {e}");
-            r.write_error = Some(e);
+            eprintln!("grains: {e}");
+            r.write_error = Some(e.to_string());
         }
     }
 }
@@ -861,15 +871,14 @@ impl crate::plugin::SimPlugin for RheologyPlugin {
         };
         // the files are rewritten whole, so a final write that succeeds
         // repairs an earlier one that failed
-        match r.write() {
-            Ok(()) => {
-                r.write_error = None;
-                Ok(())
-            }
-            Err(e) => Err(crate::GrainsError::Io {
-                message: e,
-                path: "rheology outputs".into(),
-            }),
+        r.write()?;
+        r.write_error = None;
+        Ok(())
+    }
+    fn draw(&self, world: &World) -> Result<(), crate::GrainsError> {
+        match world.get_resource::<Rheology>() {
+            Some(r) => r.draw(),
+            None => Ok(()),
         }
     }
 }

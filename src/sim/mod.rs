@@ -52,6 +52,8 @@ pub struct Simulation {
     pub plugins: Vec<String>,
     /// The plugins themselves, for their [`SimPlugin::finish`].
     built: Vec<Box<dyn SimPlugin>>,
+    /// Set to draw the pictures between two chunks (see [`Self::draw_request`]).
+    draw_request: Arc<AtomicBool>,
     pool: rayon::ThreadPool,
     /// The scenario.
     pub loaded: LoadedScenario,
@@ -388,6 +390,7 @@ impl Simulation {
             systems: built.systems,
             plugins: built.names,
             built: plugins,
+            draw_request: Arc::new(AtomicBool::new(false)),
             pool,
             loaded: loaded.clone(),
             threads,
@@ -839,6 +842,11 @@ impl Simulation {
             if self.halted().is_some() || rs.stage == Stage::Done {
                 return Ok(false);
             }
+            if self.draw_request.swap(false, Ordering::Relaxed) {
+                for e in self.draw() {
+                    eprintln!("grains: {e}");
+                }
+            }
             let step = self.clock().step;
             if stop.load(Ordering::Relaxed) || stop_at_step.is_some_and(|s| step >= s) {
                 if let Some(d) = out_dir {
@@ -1052,7 +1060,26 @@ impl Simulation {
                 lost.push(e.to_string());
             }
         }
+        lost.extend(self.draw().iter().map(|e| e.to_string()));
         lost
+    }
+
+    /// Draw every plugin's pictures now ([`SimPlugin::draw`], in build
+    /// order), as the end of a run does; the errors of the plugins that
+    /// could not draw. Between chunks of a run a draw is requested through
+    /// [`Self::draw_request`].
+    pub fn draw(&self) -> Vec<GrainsError> {
+        self.built
+            .iter()
+            .filter_map(|p| p.draw(&self.world).err())
+            .collect()
+    }
+
+    /// A flag that, once set, makes the run loop draw every plugin's
+    /// pictures at the end of the current chunk ([`Self::draw`]) and clear
+    /// it; `grains run` sets it on `SIGUSR1`.
+    pub fn draw_request(&self) -> Arc<AtomicBool> {
+        self.draw_request.clone()
     }
 
     /// The checkpoint of the current state: every registered value, behind
