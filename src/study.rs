@@ -38,7 +38,8 @@ use crate::observe::energy::EnergyBudget;
 use crate::observe::{Profiles, TimeSeries};
 use crate::plugin::PluginRegistry;
 use crate::scenario::{
-    EnergyBudgetSpec, LoadedScenario, Observable, ProfilesSpec, TimeSeriesSpec, ron_options,
+    EnergyBudgetSpec, LoadedScenario, Observable, ProfilesSpec, TimeSeriesSpec, ron_value,
+    set_fields,
 };
 use crate::sim::{SimOptions, Simulation};
 use serde::Serialize;
@@ -447,27 +448,39 @@ pub fn variant(
     p: RunParams,
     plan: &StudyPlan,
 ) -> Result<LoadedScenario, GrainsError> {
-    let mut s = base.scenario.clone();
-    s.time.dt_over_tc = None;
-    s.time.dt_over_tosc = Some(p.dt_over_tosc);
-    s.contact.stiffness = p.stiffness;
-    s.contact.restitution = p.restitution;
-    s.time.skin = p.skin;
+    let origin = format!("{} [{}]", base.origin, p.key());
+    let mut set = vec![
+        ("time.dt_over_tc".to_string(), ron_value(&None::<f64>)),
+        ("time.dt_over_tosc".into(), ron_value(&Some(p.dt_over_tosc))),
+        ("contact.stiffness".into(), ron_value(&p.stiffness)),
+        ("contact.restitution".into(), ron_value(&p.restitution)),
+        ("time.skin".into(), ron_value(&p.skin)),
+    ];
     if let Some(w) = plan.warmup_strain {
-        s.run.warmup_strain = w;
+        set.push(("run.warmup_strain".into(), ron_value(&w)));
     }
     if let Some(m) = plan.strain {
-        s.run.strain = m;
+        set.push(("run.strain".into(), ron_value(&m)));
     }
     // the study measures the closure error, it must not be stopped by it;
     // non-finite states and overlaps still stop a run
-    s.watchdog.max_energy_closure = 1e3;
+    set.push(("watchdog.max_energy_closure".into(), ron_value(&1e3)));
     // soft contacts overlap more under the piston's first impact: the study
     // measures what that costs in accuracy, so only a blow-up stops a run
-    s.watchdog.max_overlap = s.watchdog.max_overlap.max(0.25);
+    let overlap = base.scenario.watchdog.max_overlap.max(0.25);
+    set.push(("watchdog.max_overlap".into(), ron_value(&overlap)));
+    // the sampling interval is a time: its step count follows the new dt
+    let s = crate::scenario::fields::with_fields(&base.scenario, &set).map_err(|(k, e)| {
+        GrainsError::Invalid {
+            origin: origin.clone(),
+            field: set[k].0.clone(),
+            position: Default::default(),
+            message: e.message(&set[k].1),
+        }
+    })?;
     let d = crate::scenario::derive(&s)?;
     let every = ((SAMPLE_TIME / d.dt).round() as u64).max(1);
-    s.observables = vec![
+    let observables = vec![
         Observable::TimeSeries(TimeSeriesSpec { every }),
         Observable::Profiles(ProfilesSpec {
             every,
@@ -475,11 +488,32 @@ pub fn variant(
         }),
         Observable::EnergyBudget(EnergyBudgetSpec { every }),
     ];
-    s.name = format!("{}_{}", base.scenario.name, p.key());
-    let ron = ron_options()
-        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises");
-    LoadedScenario::from_str(&ron, &format!("{} [{}]", base.origin, p.key()))
+    set.push(("observables".into(), ron_value(&observables)));
+    let name = format!("{}_{}", base.scenario.name, p.key());
+    set.push(("name".into(), ron_value(&name)));
+    set_fields(base, &set, &origin)
+}
+
+/// `l` with the contact's restitution and stiffness and the time step as
+/// dt/t_osc set where given, re-validated (the one field-override path).
+fn with_contact(
+    l: &LoadedScenario,
+    restitution: Option<f64>,
+    stiffness: Option<f64>,
+    dt_over_tosc: Option<f64>,
+) -> Result<LoadedScenario, GrainsError> {
+    let mut set = Vec::new();
+    if let Some(e) = restitution {
+        set.push(("contact.restitution".to_string(), ron_value(&e)));
+    }
+    if let Some(k) = stiffness {
+        set.push(("contact.stiffness".into(), ron_value(&k)));
+    }
+    if let Some(f) = dt_over_tosc {
+        set.push(("time.dt_over_tc".into(), ron_value(&None::<f64>)));
+        set.push(("time.dt_over_tosc".into(), ron_value(&Some(f))));
+    }
+    set_fields(l, &set, &l.origin)
 }
 
 /// Standard error `sd / √n` of the finite values of `xs` (NaN with fewer than 2).
@@ -598,18 +632,28 @@ fn head_on(
     phase: f64,
 ) -> Result<(f64, f64), GrainsError> {
     use glam::DVec2;
-    let mut b = s.clone();
-    b.name = format!("{}_head_on", s.name);
-    b.forcing.clear();
-    b.observables.clear();
-    b.plugins.clear();
-    b.simple_shear = None;
-    b.walls.pressure_steps.clear();
-    b.cell.width = 40.0;
-    let ron = ron_options()
-        .to_string_pretty(&b, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises");
-    let l = LoadedScenario::from_str(&ron, "<head-on collision>")?;
+    // the scenario's contact law alone: no forcing, observable, plugin,
+    // simple-shear section or pressure step, in a wide cell
+    let origin = "<head-on collision>";
+    let set = [
+        ("name", ron_value(&format!("{}_head_on", s.name))),
+        ("forcing", "[]".into()),
+        ("observables", "[]".into()),
+        ("plugins", "[]".into()),
+        ("simple_shear", ron_value(&None::<()>)),
+        ("walls.pressure_steps", "[]".into()),
+        ("cell.width", ron_value(&40.0)),
+    ]
+    .map(|(f, v)| (f.to_string(), v));
+    let b = crate::scenario::fields::with_fields(s, &set).map_err(|(k, e)| {
+        GrainsError::Invalid {
+            origin: origin.into(),
+            field: set[k].0.clone(),
+            position: Default::default(),
+            message: e.message(&set[k].1),
+        }
+    })?;
+    let l = LoadedScenario::from_str(&crate::scenario::fields::render(&b), origin)?;
     let d = s.grains.diameter;
     let mass = s.grains.density * std::f64::consts::PI * d * d / 4.0;
     let v0 = (s.walls.pressure / s.grains.density).sqrt();
@@ -1742,14 +1786,7 @@ fn collision_table(
     );
     for &e in es {
         for &f in dts {
-            let mut s = l.scenario.clone();
-            s.contact.restitution = e;
-            s.time.dt_over_tc = None;
-            s.time.dt_over_tosc = Some(f);
-            let ron = ron_options()
-                .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-                .expect("a scenario always serialises");
-            let v = LoadedScenario::from_str(&ron, &l.origin)?;
+            let v = with_contact(l, Some(e), None, Some(f))?;
             let r = realised_restitution(&v.scenario, registry)?;
             println!(
                 "{:>6} {:>12} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>+10.4} {:>12.5}",
@@ -1794,21 +1831,7 @@ pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), Grain
                 message,
             };
             if restitution.is_some() || stiffness.is_some() || dt_over_tosc.is_some() {
-                let mut s = l.scenario.clone();
-                if let Some(e) = restitution {
-                    s.contact.restitution = e;
-                }
-                if let Some(k) = stiffness {
-                    s.contact.stiffness = k;
-                }
-                if let Some(f) = dt_over_tosc {
-                    s.time.dt_over_tc = None;
-                    s.time.dt_over_tosc = Some(f);
-                }
-                let ron = ron_options()
-                    .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-                    .expect("a scenario always serialises");
-                l = LoadedScenario::from_str(&ron, &l.origin)?;
+                l = with_contact(&l, restitution, stiffness, dt_over_tosc)?;
             }
             let mut plan = if quick {
                 StudyPlan::quick(&l)
@@ -1863,5 +1886,58 @@ pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), Grain
             println!("study wall time {:.1} s", study.wall_seconds);
             Ok(())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A variant through the one field-override path is the scenario the
+    /// study made before by setting the fields of its struct.
+    #[test]
+    fn variant_is_the_struct_variant() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/accuracy_cell.ron");
+        let base = LoadedScenario::from_file(&path).unwrap();
+        let plan = StudyPlan::quick(&base);
+        let p = RunParams {
+            dt_over_tosc: 0.0123,
+            stiffness: 3e3,
+            skin: 0.15,
+            restitution: 0.3,
+        };
+        let got = variant(&base, p, &plan).unwrap();
+        let mut s = base.scenario.clone();
+        s.time.dt_over_tc = None;
+        s.time.dt_over_tosc = Some(p.dt_over_tosc);
+        s.contact.stiffness = p.stiffness;
+        s.contact.restitution = p.restitution;
+        s.time.skin = p.skin;
+        if let Some(w) = plan.warmup_strain {
+            s.run.warmup_strain = w;
+        }
+        if let Some(m) = plan.strain {
+            s.run.strain = m;
+        }
+        s.watchdog.max_energy_closure = 1e3;
+        s.watchdog.max_overlap = s.watchdog.max_overlap.max(0.25);
+        let d = crate::scenario::derive(&s).unwrap();
+        let every = ((SAMPLE_TIME / d.dt).round() as u64).max(1);
+        s.observables = vec![
+            Observable::TimeSeries(TimeSeriesSpec { every }),
+            Observable::Profiles(ProfilesSpec {
+                every,
+                bin_width: 1.0,
+            }),
+            Observable::EnergyBudget(EnergyBudgetSpec { every }),
+        ];
+        s.name = format!("{}_{}", base.scenario.name, p.key());
+        let text = crate::scenario::fields::render(&s);
+        let want =
+            LoadedScenario::from_str(&text, &format!("{} [{}]", base.origin, p.key())).unwrap();
+        assert_eq!(got.source, want.source);
+        assert_eq!(got.resolved_ron(), want.resolved_ron());
+        assert_eq!(got.origin, want.origin);
+        assert!(plan.strain.is_some() && plan.warmup_strain.is_some());
     }
 }

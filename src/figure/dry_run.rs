@@ -241,24 +241,21 @@ pub struct Probe {
 
 /// A small cell of a scenario for the probe.
 fn probe_scenario(l: &LoadedScenario) -> Result<LoadedScenario, GrainsError> {
-    let mut s = l.scenario.clone();
+    use crate::scenario::ron_value;
+    let s = &l.scenario;
+    let mut set = Vec::new();
     if s.simple_shear.is_none() && s.grains.count > PROBE_GRAINS {
         let f = PROBE_GRAINS as f64 / s.grains.count as f64;
-        s.grains.count = PROBE_GRAINS;
+        set.push(("grains.count".to_string(), ron_value(&PROBE_GRAINS)));
         // the same height: the width in proportion
-        s.cell.width = (s.cell.width * f).max(6.0);
+        set.push(("cell.width".into(), ron_value(&(s.cell.width * f).max(6.0))));
     }
-    s.run.checkpoint_every = u64::MAX;
+    set.push(("run.checkpoint_every".into(), ron_value(&u64::MAX)));
     // dense enough to have the contacts of a sheared packing, cheap enough
     // to be a probe
-    s.run.max_prepare_time = s.run.max_prepare_time.min(PROBE_PREPARE_TIME);
-    let text = crate::scenario::ron_options()
-        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-        .map_err(|e| GrainsError::Io {
-            message: e.to_string(),
-            path: String::new(),
-        })?;
-    LoadedScenario::from_str(&text, &format!("probe of {}", l.origin))
+    let prepare = s.run.max_prepare_time.min(PROBE_PREPARE_TIME);
+    set.push(("run.max_prepare_time".into(), ron_value(&prepare)));
+    crate::scenario::set_fields(l, &set, &format!("probe of {}", l.origin))
 }
 
 fn probe_one(l: &LoadedScenario) -> Result<f64, String> {

@@ -24,7 +24,9 @@
 //! (see [`super::per_seed`]).
 
 use crate::error::{GrainsError, Position};
-use crate::scenario::{Forcing, LoadedScenario, Observable, locate_field, ron_options};
+use crate::scenario::{
+    Forcing, LoadedScenario, Observable, locate_field, ron_options, ron_value, set_fields,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -66,6 +68,125 @@ pub struct Overrides {
 }
 
 impl Overrides {
+    /// The scenario fields these overrides set on `l` (dotted path, RON
+    /// value), `name` first; Err((override field, message)) for an override
+    /// the scenario has nothing to apply to.
+    pub fn assignments(
+        &self,
+        l: &LoadedScenario,
+        name: &str,
+    ) -> Result<Vec<(String, String)>, (String, String)> {
+        let s = &l.scenario;
+        let mut out = vec![("name".to_string(), ron_value(name))];
+        let mut put = |field: &str, v: String| out.push((field.to_string(), v));
+        if let Some(v) = self.count {
+            put("grains.count", ron_value(&v));
+        }
+        if let Some(v) = self.width {
+            put("cell.width", ron_value(&v));
+        }
+        if let Some(v) = self.warmup_strain {
+            put("run.warmup_strain", ron_value(&v));
+        }
+        if let Some(v) = self.strain {
+            put("run.strain", ron_value(&v));
+        }
+        if let (Some(v), Some(_)) = (self.max_warmup_strain, &s.run.steady) {
+            put("run.steady.max_warmup_strain", ron_value(&v));
+        }
+        if let Some(v) = self.speed {
+            put("walls.speed", ron_value(&v));
+        }
+        if let Some(v) = self.inertial_number {
+            if s.simple_shear.is_none() {
+                return Err((
+                    "inertial_number".into(),
+                    format!("the scenario `{}` has no simple_shear section", l.origin),
+                ));
+            }
+            put("simple_shear.inertial_number", ron_value(&v));
+        }
+        if let Some(v) = self.stiffness {
+            put("contact.stiffness", ron_value(&v));
+        }
+        if let Some(v) = self.friction {
+            put("contact.friction", ron_value(&v));
+        }
+        if let Some(v) = self.seed {
+            put("seed", ron_value(&v));
+        }
+        let mut found_buffer = self.buffer_amplitude.is_none();
+        let mut found_mr = self.mr_amplitude.is_none() && self.mr_half_height.is_none();
+        for (i, f) in s.forcing.iter().enumerate() {
+            match f {
+                Forcing::BufferLayers { .. } => {
+                    if let Some(v) = self.buffer_amplitude {
+                        put(&format!("forcing[{i}].amplitude"), ron_value(&v));
+                        found_buffer = true;
+                    }
+                }
+                Forcing::MicroRheometer { .. } => {
+                    if let Some(v) = self.mr_amplitude {
+                        put(&format!("forcing[{i}].amplitude"), ron_value(&v));
+                    }
+                    if let Some(v) = self.mr_half_height {
+                        put(&format!("forcing[{i}].half_height"), ron_value(&v));
+                    }
+                    found_mr = true;
+                }
+                Forcing::Zone(_) => {}
+            }
+        }
+        if !found_buffer {
+            return Err((
+                "buffer_amplitude".into(),
+                format!("the scenario `{}` has no BufferLayers forcing", l.origin),
+            ));
+        }
+        if !found_mr {
+            let f = if self.mr_amplitude.is_some() {
+                "mr_amplitude"
+            } else {
+                "mr_half_height"
+            };
+            return Err((
+                f.into(),
+                format!("the scenario `{}` has no MicroRheometer forcing", l.origin),
+            ));
+        }
+        let (mut found_rh, mut found_gd) =
+            (self.rheology_every.is_none(), self.gammadot_every.is_none());
+        for (i, o) in s.observables.iter().enumerate() {
+            match o {
+                Observable::Rheology(_) => {
+                    if let Some(v) = self.rheology_every {
+                        put(&format!("observables[{i}].every"), ron_value(&v));
+                    }
+                    found_rh = true;
+                }
+                Observable::ShearRateField(_) => {
+                    if let Some(v) = self.gammadot_every {
+                        put(&format!("observables[{i}].every"), ron_value(&v));
+                    }
+                    found_gd = true;
+                }
+                _ => {}
+            }
+        }
+        if !found_rh || !found_gd {
+            let f = if !found_rh {
+                "rheology_every"
+            } else {
+                "gammadot_every"
+            };
+            return Err((
+                f.into(),
+                format!("the scenario `{}` lacks that observable", l.origin),
+            ));
+        }
+        Ok(out)
+    }
+
     /// These overrides, then `other`'s on top.
     pub fn then(&self, other: &Overrides) -> Overrides {
         macro_rules! pick {
@@ -407,133 +528,20 @@ impl Plan {
     }
 }
 
-/// Apply overrides and re-validate: Err((override field, message)).
+/// Apply overrides and re-validate, through the one field-override path
+/// ([`crate::scenario::set_fields`]): Err((override field, message)).
 pub fn apply(
     l: &LoadedScenario,
     set: &Overrides,
     name: &str,
     origin: &str,
 ) -> Result<LoadedScenario, (String, String)> {
-    let mut s = l.scenario.clone();
     if *set == Overrides::default() {
         // unchanged: keep its own name (and so its resolved text)
         return Ok(l.clone());
     }
-    s.name = name.to_string();
-    if let Some(v) = set.count {
-        s.grains.count = v;
-    }
-    if let Some(v) = set.width {
-        s.cell.width = v;
-    }
-    if let Some(v) = set.warmup_strain {
-        s.run.warmup_strain = v;
-    }
-    if let Some(v) = set.strain {
-        s.run.strain = v;
-    }
-    if let (Some(v), Some(st)) = (set.max_warmup_strain, s.run.steady.as_mut()) {
-        st.max_warmup_strain = v;
-    }
-    if let Some(v) = set.speed {
-        s.walls.speed = v;
-    }
-    if let Some(v) = set.inertial_number {
-        match s.simple_shear.as_mut() {
-            Some(ss) => ss.inertial_number = v,
-            None => {
-                return Err((
-                    "inertial_number".into(),
-                    format!("the scenario `{}` has no simple_shear section", l.origin),
-                ));
-            }
-        }
-    }
-    if let Some(v) = set.stiffness {
-        s.contact.stiffness = v;
-    }
-    if let Some(v) = set.friction {
-        s.contact.friction = v;
-    }
-    if let Some(v) = set.seed {
-        s.seed = v;
-    }
-    let mut found_buffer = set.buffer_amplitude.is_none();
-    let mut found_mr = set.mr_amplitude.is_none() && set.mr_half_height.is_none();
-    for f in &mut s.forcing {
-        match f {
-            Forcing::BufferLayers { amplitude, .. } => {
-                if let Some(v) = set.buffer_amplitude {
-                    *amplitude = v;
-                    found_buffer = true;
-                }
-            }
-            Forcing::MicroRheometer {
-                amplitude,
-                half_height,
-                ..
-            } => {
-                if let Some(v) = set.mr_amplitude {
-                    *amplitude = v;
-                }
-                if let Some(v) = set.mr_half_height {
-                    *half_height = v;
-                }
-                found_mr = true;
-            }
-            Forcing::Zone(_) => {}
-        }
-    }
-    if !found_buffer {
-        return Err((
-            "buffer_amplitude".into(),
-            format!("the scenario `{}` has no BufferLayers forcing", l.origin),
-        ));
-    }
-    if !found_mr {
-        let f = if set.mr_amplitude.is_some() {
-            "mr_amplitude"
-        } else {
-            "mr_half_height"
-        };
-        return Err((
-            f.into(),
-            format!("the scenario `{}` has no MicroRheometer forcing", l.origin),
-        ));
-    }
-    let (mut found_rh, mut found_gd) = (set.rheology_every.is_none(), set.gammadot_every.is_none());
-    for o in &mut s.observables {
-        match o {
-            Observable::Rheology(r) => {
-                if let Some(v) = set.rheology_every {
-                    r.every = v;
-                }
-                found_rh = true;
-            }
-            Observable::ShearRateField(g) => {
-                if let Some(v) = set.gammadot_every {
-                    g.every = v;
-                }
-                found_gd = true;
-            }
-            _ => {}
-        }
-    }
-    if !found_rh || !found_gd {
-        let f = if !found_rh {
-            "rheology_every"
-        } else {
-            "gammadot_every"
-        };
-        return Err((
-            f.into(),
-            format!("the scenario `{}` lacks that observable", l.origin),
-        ));
-    }
-    let text = ron_options()
-        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-        .map_err(|e| ("set".to_string(), e.to_string()))?;
-    LoadedScenario::from_str(&text, origin).map_err(|e| {
+    let assignments = set.assignments(l, name)?;
+    set_fields(l, &assignments, origin).map_err(|e| {
         let field = e.field().unwrap_or("set").to_string();
         // map the scenario field back to the override that set it
         let over = match field.as_str() {

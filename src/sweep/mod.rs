@@ -23,7 +23,6 @@
 //! indexed, whole structs or lists) and each point is validated like a
 //! scenario file; errors name the field and the sweep file's line:col.
 
-mod fields;
 mod runner;
 pub mod slurm;
 mod table;
@@ -31,8 +30,11 @@ mod table;
 pub use runner::{EventSink, RunOptions, SweepEvent, point_state, run};
 pub use table::{META_COLUMNS, ResultsTable, WALL_TIME_COLUMNS, collect};
 
+pub use crate::scenario::set_fields;
+
 use crate::error::{GrainsError, Position};
-use crate::scenario::{LoadedScenario, Scenario, ron_options};
+use crate::scenario::fields::{self, SetError, set_field};
+use crate::scenario::{LoadedScenario, ron_options};
 use ron::value::RawValue;
 use serde::Deserialize;
 use std::path::Path;
@@ -216,60 +218,6 @@ struct Entry {
     list_pos: Position,
 }
 
-/// The RON of a scenario with every default filled in.
-fn render(s: &Scenario) -> String {
-    ron_options()
-        .to_string_pretty(s, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises")
-}
-
-/// Set fields of a scenario by dotted path, values as RON text, in order
-/// (later assignments win); the result is validated like a scenario file.
-/// Errors name the field; they carry no file position (see [`load`] for
-/// sweep files).
-pub fn set_fields(
-    base: &LoadedScenario,
-    assignments: &[(&str, &str)],
-    origin: &str,
-) -> Result<LoadedScenario, GrainsError> {
-    let mut text = base.resolved_ron();
-    for (field, value) in assignments {
-        text = apply(&text, field, value).map_err(|e| GrainsError::Invalid {
-            origin: origin.to_string(),
-            field: field.to_string(),
-            position: Position::default(),
-            message: e.message(value),
-        })?;
-    }
-    LoadedScenario::from_str(&text, origin)
-}
-
-enum ApplyError {
-    /// The path does not exist in the scenario.
-    Path(String),
-    /// The value does not fit the field's type.
-    Type(String),
-}
-
-impl ApplyError {
-    fn message(&self, value: &str) -> String {
-        match self {
-            ApplyError::Path(m) => format!("unknown field: {m}"),
-            ApplyError::Type(m) => format!("the value `{value}` does not fit this field: {m}"),
-        }
-    }
-}
-
-/// Splice `value` into the resolved `text` at `field`, parse, and render
-/// again (so that the next assignment finds every field filled in).
-fn apply(text: &str, field: &str, value: &str) -> Result<String, ApplyError> {
-    let t = fields::replace_value(text, field, value).map_err(ApplyError::Path)?;
-    let s: Scenario = ron_options()
-        .from_str(&t)
-        .map_err(|e| ApplyError::Type(e.code.to_string()))?;
-    Ok(render(&s))
-}
-
 /// Characters kept in labels; others become `_`.
 fn label_value(text: &str, index: usize) -> String {
     let mut out = String::new();
@@ -370,10 +318,10 @@ pub fn from_str(
     let mut common = base_text;
     for s in &set {
         let v = &s.values[0];
-        common = apply(&common, &s.field, &v.text).map_err(|e| {
+        common = set_field(&common, &s.field, &v.text).map_err(|e| {
             let pos = match e {
-                ApplyError::Path(_) => s.field_pos,
-                ApplyError::Type(_) => v.position,
+                SetError::Path(_) => s.field_pos,
+                SetError::Type(_) => v.position,
             };
             invalid(&s.field, pos, e.message(&v.text))
         })?;
@@ -587,15 +535,15 @@ impl PointContext<'_> {
             if set.iter().any(|s| s.field == "name") || vary.iter().any(|v| v.field == "name") {
                 common.to_string()
             } else {
-                apply(common, "name", &point_name).unwrap_or_else(|_| common.to_string())
+                set_field(common, "name", &point_name).unwrap_or_else(|_| common.to_string())
             };
         let mut assignments = Vec::new();
         for (e, &k) in vary.iter().zip(c) {
             let v = &e.values[k];
-            text = apply(&text, &e.field, &v.text).map_err(|err| match err {
+            text = set_field(&text, &e.field, &v.text).map_err(|err| match err {
                 // the same for every point: no label
-                ApplyError::Path(_) => invalid(&e.field, e.field_pos, err.message(&v.text)),
-                ApplyError::Type(_) => invalid(
+                SetError::Path(_) => invalid(&e.field, e.field_pos, err.message(&v.text)),
+                SetError::Type(_) => invalid(
                     &e.field,
                     v.position,
                     format!("point `{label}`: {}", err.message(&v.text)),

@@ -1,16 +1,109 @@
-//! Setting one field of a scenario by its dotted path (`walls.speed`,
-//! `forcing[1].amplitude`, `observables[2].mu_c`) in RON text: find the
-//! span of the field's value and splice the new value in.
-//!
-//! The text is a scenario rendered with every default filled in
-//! ([`crate::LoadedScenario::resolved_ron`]), so every field of the format
-//! is present and can be set, defaulted or not.
+//! The one way to override fields of a scenario, used by sweeps, figures
+//! and the study: fields named by their dotted path (`walls.speed`,
+//! `forcing[1].amplitude`, `observables[2].mu_c`), values as RON text
+//! ([`ron_value`] of a typed value), set in order on the scenario rendered
+//! with every default filled in ([`crate::LoadedScenario::resolved_ron`],
+//! so every field of the format is present and can be set, defaulted or
+//! not): the span of the field's value is found and the new value spliced
+//! in, the text parsed and rendered again; [`set_fields`] then validates
+//! the result like a scenario file.
 
+use super::{LoadedScenario, Scenario, ron_options};
+use crate::error::{GrainsError, Position};
+use serde::Serialize;
 use std::ops::Range;
+
+/// Why one field could not be set.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetError {
+    /// The path does not exist in the scenario (what exists there).
+    Path(String),
+    /// The value does not fit the field's type (the parser's message).
+    Type(String),
+}
+
+impl SetError {
+    /// The message of a [`GrainsError::Invalid`] on the field set to `value`.
+    pub fn message(&self, value: &str) -> String {
+        match self {
+            SetError::Path(m) => format!("unknown field: {m}"),
+            SetError::Type(m) => format!("the value `{value}` does not fit this field: {m}"),
+        }
+    }
+}
+
+/// The RON of a scenario with every default filled in (the text a field
+/// is set in, and a run folder's `scenario.ron`).
+pub fn render(s: &Scenario) -> String {
+    ron_options()
+        .to_string_pretty(s, ron::ser::PrettyConfig::default())
+        .expect("a scenario always serialises")
+}
+
+/// The RON text of a value, as [`render`] writes it: the value of an
+/// assignment built from a typed value (a number, `None`, a name, a list
+/// of observables…).
+pub fn ron_value<T: Serialize + ?Sized>(v: &T) -> String {
+    ron_options()
+        .to_string(v)
+        .expect("a scenario value always serialises")
+}
+
+/// Splice `value` into the resolved scenario text `text` at `field`, parse,
+/// and render again (so that the next assignment finds every field filled
+/// in).
+pub fn set_field(text: &str, field: &str, value: &str) -> Result<String, SetError> {
+    Ok(render(&parse_set(text, field, value)?))
+}
+
+fn parse_set(text: &str, field: &str, value: &str) -> Result<Scenario, SetError> {
+    let t = replace_value(text, field, value).map_err(SetError::Path)?;
+    ron_options()
+        .from_str(&t)
+        .map_err(|e| SetError::Type(e.code.to_string()))
+}
+
+/// The scenario `base` with the fields `assignments` (dotted path, RON
+/// value) set in order (later assignments win), not validated: for a
+/// caller that needs the derived numbers of an intermediate scenario.
+/// An error names the assignment that failed.
+pub fn with_fields<S: AsRef<str>>(
+    base: &Scenario,
+    assignments: &[(S, S)],
+) -> Result<Scenario, (usize, SetError)> {
+    let mut s = base.clone();
+    let mut text = render(base);
+    for (k, (field, value)) in assignments.iter().enumerate() {
+        s = parse_set(&text, field.as_ref(), value.as_ref()).map_err(|e| (k, e))?;
+        text = render(&s);
+    }
+    Ok(s)
+}
+
+/// Set fields of a scenario by dotted path, values as RON text, in order
+/// (later assignments win); the result is validated like a scenario file
+/// named `origin`. Errors name the field; they carry no file position (a
+/// sweep file positions them itself).
+pub fn set_fields<S: AsRef<str>>(
+    base: &LoadedScenario,
+    assignments: &[(S, S)],
+    origin: &str,
+) -> Result<LoadedScenario, GrainsError> {
+    let s = with_fields(&base.scenario, assignments).map_err(|(k, e)| {
+        let (field, value) = &assignments[k];
+        GrainsError::Invalid {
+            origin: origin.to_string(),
+            field: field.as_ref().to_string(),
+            position: Position::default(),
+            message: e.message(value.as_ref()),
+        }
+    })?;
+    LoadedScenario::from_str(&render(&s), origin)
+}
 
 /// One step of a field path.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) enum Seg {
+pub enum Seg {
     /// A struct field or map key.
     Key(String),
     /// An element of a list (or of a tuple).
@@ -18,7 +111,7 @@ pub(crate) enum Seg {
 }
 
 /// Split `a.b[2].c` into its steps; an error message for a malformed path.
-pub(crate) fn parse_path(path: &str) -> Result<Vec<Seg>, String> {
+pub fn parse_path(path: &str) -> Result<Vec<Seg>, String> {
     let bad = |why: &str| {
         format!(
             "malformed field path `{path}` ({why}); expected e.g. `walls.speed` or `forcing[1].amplitude`"
@@ -224,7 +317,7 @@ fn snippet(src: &str, r: &Range<usize>) -> String {
 
 /// The byte span of the value of the field `path` in `src`, or a message
 /// saying which step of the path does not exist (and what exists there).
-pub(crate) fn value_span(src: &str, path: &str) -> Result<Range<usize>, String> {
+pub fn value_span(src: &str, path: &str) -> Result<Range<usize>, String> {
     let segs = parse_path(path)?;
     let s = src.as_bytes();
     let mut cur = trim(s, 0..s.len());
@@ -303,7 +396,7 @@ pub(crate) fn value_span(src: &str, path: &str) -> Result<Range<usize>, String> 
 }
 
 /// `src` with the value of the field `path` replaced by `value`.
-pub(crate) fn replace_value(src: &str, path: &str, value: &str) -> Result<String, String> {
+pub fn replace_value(src: &str, path: &str, value: &str) -> Result<String, String> {
     let r = value_span(src, path)?;
     let mut out = String::with_capacity(src.len() + value.len());
     out.push_str(&src[..r.start]);
