@@ -595,10 +595,6 @@ fn bench(a: BenchArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
         packing_cache: crate::cache::dir_for(no_cache),
         ..Default::default()
     };
-    let io = |e: std::io::Error, p: &PathBuf| GrainsError::Io {
-        message: format!("cannot write: {e}"),
-        path: p.display().to_string(),
-    };
     if scale {
         let points = crate::bench::run_scale(&l, &factors, &scale_threads, &opts, min_steps)?;
         crate::bench::print_scale_table(&points);
@@ -607,14 +603,13 @@ fn bench(a: BenchArgs, registry: PluginRegistry) -> Result<(), GrainsError> {
             println!("plot written to {}", p.display());
         }
         if let Some(p) = &json {
-            std::fs::write(p, serde_json::to_string_pretty(&points).unwrap())
-                .map_err(|e| io(e, p))?;
+            crate::output::write_json(p, &points)?;
         }
     } else {
         let r = crate::bench::run_bench(&l, &opts)?;
         r.print();
         if let Some(p) = &json {
-            std::fs::write(p, serde_json::to_string_pretty(&r).unwrap()).map_err(|e| io(e, p))?;
+            crate::output::write_json(p, &r)?;
         }
     }
     Ok(())

@@ -1502,10 +1502,10 @@ pub fn write_outputs(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, GrainsEr
     std::fs::create_dir_all(dir).map_err(|e| io_err(e, dir))?;
     let mut out = Vec::new();
     let p = dir.join("accuracy.csv");
-    std::fs::write(&p, csv(study)).map_err(|e| io_err(e, &p))?;
+    crate::output::write_file(&p, &csv(study))?;
     out.push(p);
     let p = dir.join("accuracy.json");
-    std::fs::write(&p, serde_json::to_string_pretty(study).unwrap()).map_err(|e| io_err(e, &p))?;
+    crate::output::write_json(&p, study)?;
     out.push(p);
     let p = dir.join("accuracy_pareto.png");
     plot(study, &p)?;

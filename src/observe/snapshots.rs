@@ -257,26 +257,11 @@ fn data_array(s: &mut String, ty: &str, name: &str, comps: usize, data: &[u8]) {
     s.push_str("\n        </DataArray>\n");
 }
 
-/// Standard base64 (RFC 4648, with padding) of `data`, appended to `out`.
+/// Standard base64 (RFC 4648, with padding) of `data`, appended to `out`
+/// (the `base64` crate's standard engine).
 pub fn base64_encode(data: &[u8], out: &mut String) {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    out.reserve(data.len().div_ceil(3) * 4);
-    for c in data.chunks(3) {
-        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
-        let v = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-        out.push(T[(v >> 18) as usize & 63] as char);
-        out.push(T[(v >> 12) as usize & 63] as char);
-        out.push(if c.len() > 1 {
-            T[(v >> 6) as usize & 63] as char
-        } else {
-            '='
-        });
-        out.push(if c.len() > 2 {
-            T[v as usize & 63] as char
-        } else {
-            '='
-        });
-    }
+    use base64::Engine as _;
+    base64::engine::general_purpose::STANDARD.encode_string(data, out);
 }
 
 /// The file name of a frame of `step` with extension `ext`.
