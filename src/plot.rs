@@ -720,12 +720,8 @@ fn text(
             }
             None => 20,
         };
-        area.draw(&Text::new(
-            line.as_str(),
-            (x, y - 8),
-            (SANS, 15),
-        ))
-        .map_err(draw_error(path))?;
+        area.draw(&Text::new(line.as_str(), (x, y - 8), (SANS, 15)))
+            .map_err(draw_error(path))?;
         y += 28;
     }
     Ok(())

@@ -645,14 +645,13 @@ fn head_on(
         ("cell.width", ron_value(&40.0)),
     ]
     .map(|(f, v)| (f.to_string(), v));
-    let b = crate::scenario::fields::with_fields(s, &set).map_err(|(k, e)| {
-        GrainsError::Invalid {
+    let b =
+        crate::scenario::fields::with_fields(s, &set).map_err(|(k, e)| GrainsError::Invalid {
             origin: origin.into(),
             field: set[k].0.clone(),
             position: Default::default(),
             message: e.message(&set[k].1),
-        }
-    })?;
+        })?;
     let l = LoadedScenario::from_str(&crate::scenario::fields::render(&b), origin)?;
     let d = s.grains.diameter;
     let mass = s.grains.density * std::f64::consts::PI * d * d / 4.0;

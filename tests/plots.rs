@@ -80,7 +80,10 @@ fn pngs_are_drawn_at_finish_and_on_request_not_at_each_write() {
             }
             1 => {
                 assert_eq!(pngs, PNGS.len(), "the requested draw did not happen");
-                assert!(!request.load(Ordering::Relaxed), "the request was not cleared");
+                assert!(
+                    !request.load(Ordering::Relaxed),
+                    "the request was not cleared"
+                );
                 for f in PNGS {
                     std::fs::remove_file(out.join(f)).unwrap();
                 }

@@ -26,9 +26,9 @@
 //! Lees–Edwards μ_c, not the walled 0.248; docs/reproduction.md).
 
 use super::data::{Numbers, RunData, write_columns};
-use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput};
 use crate::error::GrainsError;
+use crate::plot::{Panel, PanelKind, Series, Style};
 use crate::theory::fit::{fit_linear_rheology, fit_local};
 
 /// Distance from the walls' grain centre lines left out of the bulk averages.

@@ -19,11 +19,11 @@
 //!   `nu_free_mu_c`), a check of the calibrated μ_c.
 
 use super::data::{Numbers, RunData, Val, homogeneous_half_width, write_columns};
-use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for};
 use crate::error::GrainsError;
 use crate::observe::fits::POOR_CHI2_DOF;
 use crate::observe::rheology::buffer_geometry;
+use crate::plot::{Panel, PanelKind, Series, Style};
 use crate::theory::NonLocal;
 use crate::theory::fit::{ChiFit, Fitted, fit_chi, fit_ell_divergence, linear_lsq};
 

@@ -9,10 +9,10 @@
 //! Runs are told apart by their μ_p (frictional when > 0).
 
 use super::data::{Numbers, RunData, write_text};
-use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for};
 use crate::error::GrainsError;
 use crate::observe::fits::fit_cosh;
+use crate::plot::{Panel, PanelKind, Series, Style};
 
 /// Distance from the walls' grain centre lines left out of the profiles.
 pub const MARGIN: f64 = 2.0;

@@ -18,11 +18,11 @@
 //! paper's protocol; both are reported.
 
 use super::data::{Numbers, RunData, homogeneous_half_width, write_columns};
-use crate::plot::{Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
 use crate::observe::fits::interpolate;
 use crate::observe::rheology::buffer_geometry;
+use crate::plot::{Panel, PanelKind, Series, Style};
 use crate::scenario::{Forcing, Scenario};
 use crate::theory::NonLocal;
 use crate::theory::micro_rheometer::MicroRheometer;

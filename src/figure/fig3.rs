@@ -11,11 +11,11 @@
 //! (γ̇_m has the sign of Y_m).
 
 use super::data::{Numbers, RunData, write_columns};
-use crate::plot::{Panel, PanelKind, Series, Style};
 use super::fig2::{MrRun, analyse_mr, half_height};
 use super::plan::PlannedRun;
 use super::{FigureName, FigureOptions, FigureOutput, calibration_for, chi_for};
 use crate::error::GrainsError;
+use crate::plot::{Panel, PanelKind, Series, Style};
 use crate::theory::NonLocal;
 use crate::theory::fit::linear_lsq;
 use crate::theory::micro_rheometer::MicroRheometer;

@@ -8,9 +8,9 @@
 //! large kurtosis), the most probable δΓ̇/γ̇, and the fraction of event times.
 
 use super::data::{Numbers, Table, write_text};
-use crate::plot::{Image, Panel, PanelKind, Series, Style};
 use super::{FigureName, FigureOptions, FigureOutput};
 use crate::error::GrainsError;
+use crate::plot::{Image, Panel, PanelKind, Series, Style};
 
 /// Rows of the space-time image at most (every k-th sample is drawn).
 pub const MAX_ROWS: usize = 600;

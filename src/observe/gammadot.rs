@@ -22,11 +22,11 @@
 //! the end of the run and on request (`SimPlugin::draw`).
 
 use super::blocks::{Estimate, block_average};
-use crate::plot::{Curve, plot_curves, plot_image};
 use super::rheology::cell_of;
 use crate::clock::{Clock, Phase};
 use crate::error::GrainsError;
 use crate::output::write_file;
+use crate::plot::{Curve, plot_curves, plot_image};
 use crate::scenario::{GammaReference, ShearRateFieldSpec};
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;

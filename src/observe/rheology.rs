@@ -36,13 +36,13 @@
 use super::blocks::{Blocks, Estimate};
 use super::fits;
 use super::network::Network;
-use crate::plot::{Curve, plot_curves};
 use super::profiles::for_each_bin_area;
 use super::stress::{kinetic_stress, split_segment};
 use crate::broad_phase::NeighborList;
 use crate::clock::{Clock, Phase};
 use crate::error::GrainsError;
 use crate::output::write_file;
+use crate::plot::{Curve, plot_curves};
 use crate::scenario::RheologySpec;
 use crate::store::{FREE, GrainStore};
 use crate::walls::WallBody;
