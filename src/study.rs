@@ -635,16 +635,20 @@ fn head_on(
     // the scenario's contact law alone: no forcing, observable, plugin,
     // simple-shear section or pressure step, in a wide cell
     let origin = "<head-on collision>";
-    let set = [
+    let mut set: Vec<(String, String)> = [
         ("name", ron_value(&format!("{}_head_on", s.name))),
         ("forcing", "[]".into()),
         ("observables", "[]".into()),
         ("plugins", "[]".into()),
-        ("simple_shear", ron_value(&None::<()>)),
         ("walls.pressure_steps", "[]".into()),
         ("cell.width", ron_value(&40.0)),
     ]
-    .map(|(f, v)| (f.to_string(), v));
+    .map(|(f, v)| (f.to_string(), v))
+    .into();
+    // the resolved text leaves out a simple_shear section that is absent
+    if s.simple_shear.is_some() {
+        set.push(("simple_shear".into(), ron_value(&None::<()>)));
+    }
     let b =
         crate::scenario::fields::with_fields(s, &set).map_err(|(k, e)| GrainsError::Invalid {
             origin: origin.into(),
