@@ -38,7 +38,8 @@ use crate::observe::energy::EnergyBudget;
 use crate::observe::{Profiles, TimeSeries};
 use crate::plugin::PluginRegistry;
 use crate::scenario::{
-    EnergyBudgetSpec, LoadedScenario, Observable, ProfilesSpec, TimeSeriesSpec, ron_options,
+    EnergyBudgetSpec, LoadedScenario, Observable, ProfilesSpec, TimeSeriesSpec, ron_value,
+    set_fields,
 };
 use crate::sim::{SimOptions, Simulation};
 use serde::Serialize;
@@ -447,27 +448,39 @@ pub fn variant(
     p: RunParams,
     plan: &StudyPlan,
 ) -> Result<LoadedScenario, GrainsError> {
-    let mut s = base.scenario.clone();
-    s.time.dt_over_tc = None;
-    s.time.dt_over_tosc = Some(p.dt_over_tosc);
-    s.contact.stiffness = p.stiffness;
-    s.contact.restitution = p.restitution;
-    s.time.skin = p.skin;
+    let origin = format!("{} [{}]", base.origin, p.key());
+    let mut set = vec![
+        ("time.dt_over_tc".to_string(), ron_value(&None::<f64>)),
+        ("time.dt_over_tosc".into(), ron_value(&Some(p.dt_over_tosc))),
+        ("contact.stiffness".into(), ron_value(&p.stiffness)),
+        ("contact.restitution".into(), ron_value(&p.restitution)),
+        ("time.skin".into(), ron_value(&p.skin)),
+    ];
     if let Some(w) = plan.warmup_strain {
-        s.run.warmup_strain = w;
+        set.push(("run.warmup_strain".into(), ron_value(&w)));
     }
     if let Some(m) = plan.strain {
-        s.run.strain = m;
+        set.push(("run.strain".into(), ron_value(&m)));
     }
     // the study measures the closure error, it must not be stopped by it;
     // non-finite states and overlaps still stop a run
-    s.watchdog.max_energy_closure = 1e3;
+    set.push(("watchdog.max_energy_closure".into(), ron_value(&1e3)));
     // soft contacts overlap more under the piston's first impact: the study
     // measures what that costs in accuracy, so only a blow-up stops a run
-    s.watchdog.max_overlap = s.watchdog.max_overlap.max(0.25);
+    let overlap = base.scenario.watchdog.max_overlap.max(0.25);
+    set.push(("watchdog.max_overlap".into(), ron_value(&overlap)));
+    // the sampling interval is a time: its step count follows the new dt
+    let s = crate::scenario::fields::with_fields(&base.scenario, &set).map_err(|(k, e)| {
+        GrainsError::Invalid {
+            origin: origin.clone(),
+            field: set[k].0.clone(),
+            position: Default::default(),
+            message: e.message(&set[k].1),
+        }
+    })?;
     let d = crate::scenario::derive(&s)?;
     let every = ((SAMPLE_TIME / d.dt).round() as u64).max(1);
-    s.observables = vec![
+    let observables = vec![
         Observable::TimeSeries(TimeSeriesSpec { every }),
         Observable::Profiles(ProfilesSpec {
             every,
@@ -475,11 +488,32 @@ pub fn variant(
         }),
         Observable::EnergyBudget(EnergyBudgetSpec { every }),
     ];
-    s.name = format!("{}_{}", base.scenario.name, p.key());
-    let ron = ron_options()
-        .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises");
-    LoadedScenario::from_str(&ron, &format!("{} [{}]", base.origin, p.key()))
+    set.push(("observables".into(), ron_value(&observables)));
+    let name = format!("{}_{}", base.scenario.name, p.key());
+    set.push(("name".into(), ron_value(&name)));
+    set_fields(base, &set, &origin)
+}
+
+/// `l` with the contact's restitution and stiffness and the time step as
+/// dt/t_osc set where given, re-validated (the one field-override path).
+fn with_contact(
+    l: &LoadedScenario,
+    restitution: Option<f64>,
+    stiffness: Option<f64>,
+    dt_over_tosc: Option<f64>,
+) -> Result<LoadedScenario, GrainsError> {
+    let mut set = Vec::new();
+    if let Some(e) = restitution {
+        set.push(("contact.restitution".to_string(), ron_value(&e)));
+    }
+    if let Some(k) = stiffness {
+        set.push(("contact.stiffness".into(), ron_value(&k)));
+    }
+    if let Some(f) = dt_over_tosc {
+        set.push(("time.dt_over_tc".into(), ron_value(&None::<f64>)));
+        set.push(("time.dt_over_tosc".into(), ron_value(&Some(f))));
+    }
+    set_fields(l, &set, &l.origin)
 }
 
 /// Standard error `sd / √n` of the finite values of `xs` (NaN with fewer than 2).
@@ -598,18 +632,31 @@ fn head_on(
     phase: f64,
 ) -> Result<(f64, f64), GrainsError> {
     use glam::DVec2;
-    let mut b = s.clone();
-    b.name = format!("{}_head_on", s.name);
-    b.forcing.clear();
-    b.observables.clear();
-    b.plugins.clear();
-    b.simple_shear = None;
-    b.walls.pressure_steps.clear();
-    b.cell.width = 40.0;
-    let ron = ron_options()
-        .to_string_pretty(&b, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises");
-    let l = LoadedScenario::from_str(&ron, "<head-on collision>")?;
+    // the scenario's contact law alone: no forcing, observable, plugin,
+    // simple-shear section or pressure step, in a wide cell
+    let origin = "<head-on collision>";
+    let mut set: Vec<(String, String)> = [
+        ("name", ron_value(&format!("{}_head_on", s.name))),
+        ("forcing", "[]".into()),
+        ("observables", "[]".into()),
+        ("plugins", "[]".into()),
+        ("walls.pressure_steps", "[]".into()),
+        ("cell.width", ron_value(&40.0)),
+    ]
+    .map(|(f, v)| (f.to_string(), v))
+    .into();
+    // the resolved text leaves out a simple_shear section that is absent
+    if s.simple_shear.is_some() {
+        set.push(("simple_shear".into(), ron_value(&None::<()>)));
+    }
+    let b =
+        crate::scenario::fields::with_fields(s, &set).map_err(|(k, e)| GrainsError::Invalid {
+            origin: origin.into(),
+            field: set[k].0.clone(),
+            position: Default::default(),
+            message: e.message(&set[k].1),
+        })?;
+    let l = LoadedScenario::from_str(&crate::scenario::fields::render(&b), origin)?;
     let d = s.grains.diameter;
     let mass = s.grains.density * std::f64::consts::PI * d * d / 4.0;
     let v0 = (s.walls.pressure / s.grains.density).sqrt();
@@ -1458,28 +1505,15 @@ pub fn write_outputs(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, GrainsEr
     std::fs::create_dir_all(dir).map_err(|e| io_err(e, dir))?;
     let mut out = Vec::new();
     let p = dir.join("accuracy.csv");
-    std::fs::write(&p, csv(study)).map_err(|e| io_err(e, &p))?;
+    crate::output::write_file(&p, &csv(study))?;
     out.push(p);
     let p = dir.join("accuracy.json");
-    std::fs::write(&p, serde_json::to_string_pretty(study).unwrap()).map_err(|e| io_err(e, &p))?;
+    crate::output::write_json(&p, study)?;
     out.push(p);
     let p = dir.join("accuracy_pareto.png");
-    plot(study, &p).map_err(|m| io_err(m, &p))?;
+    plot(study, &p)?;
     out.push(p);
     Ok(out)
-}
-
-static FONT: std::sync::Once = std::sync::Once::new();
-
-/// Register the bundled DejaVu Sans as "sans-serif" (once per process).
-fn ensure_font() {
-    FONT.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            plotters::style::FontStyle::Normal,
-            include_bytes!("../assets/fonts/DejaVuSans.ttf"),
-        );
-    });
 }
 
 /// A point of a plot: wall time, value, error bar half-width, axis, label.
@@ -1506,16 +1540,6 @@ fn pareto(pts: &[Pt]) -> Vec<(f64, f64)> {
     front
 }
 
-fn seconds_label(x: f64) -> String {
-    if x >= 10.0 {
-        format!("{x:.0}")
-    } else if x >= 1.0 {
-        format!("{x:.1}")
-    } else {
-        format!("{x:.2}")
-    }
-}
-
 fn label(axis: StudyAxis, v: f64) -> String {
     match axis {
         StudyAxis::Dt => format!("1/{:.0}", 1.0 / v),
@@ -1525,30 +1549,20 @@ fn label(axis: StudyAxis, v: f64) -> String {
     }
 }
 
+/// The palette colour of an axis's runs (blue, red, green, purple).
+fn axis_colour(a: StudyAxis) -> usize {
+    match a {
+        StudyAxis::Dt => 2,
+        StudyAxis::Stiffness => 1,
+        StudyAxis::Skin => 3,
+        StudyAxis::Restitution => 4,
+    }
+}
+
 /// Draw the accuracy-against-cost plots (one panel per observable: |Δ|
 /// against the run time of [`RunResult::cost_seconds`], error bars ±2σ, the Pareto front dashed) into a PNG.
-pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
-    use plotters::prelude::*;
-    ensure_font();
-    let e = |x: &dyn std::fmt::Display| x.to_string();
-    let root = BitMapBackend::new(path, (1500, 1000)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root
-        .titled(
-            &format!(
-                "grains study accuracy — {} ({} grains, V = {}): error vs run time, bars ±2σ, dashed: Pareto front",
-                study.scenario, study.n_grains, study.speed
-            ),
-            ("sans-serif", 20),
-        )
-        .map_err(|x| e(&x))?;
-    let panels = root.split_evenly((2, 3));
-    let colours = |a: StudyAxis| match a {
-        StudyAxis::Dt => RGBColor(31, 119, 180),
-        StudyAxis::Stiffness => RGBColor(214, 39, 40),
-        StudyAxis::Skin => RGBColor(44, 160, 44),
-        StudyAxis::Restitution => RGBColor(148, 103, 189),
-    };
+pub fn plot(study: &Study, path: &Path) -> Result<(), GrainsError> {
+    use crate::plot::{Panel, PanelKind, Series, Style, TextPanel};
     type Get = fn(&StudyRow, &RunResult) -> (f64, f64);
     let specs: [(&str, bool, Get); 5] = [
         ("|Δμ_eff|", false, |r, _| (r.mu.delta.abs(), r.mu.sigma)),
@@ -1563,18 +1577,14 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             (run.closure.value, run.closure.error)
         }),
     ];
-    let tmin = study
-        .runs
-        .iter()
-        .map(|r| r.cost_seconds())
-        .fold(f64::INFINITY, f64::min);
-    let tmax = study
-        .runs
-        .iter()
-        .map(|r| r.cost_seconds())
-        .fold(0.0, f64::max);
-    let xr = (tmin / 1.3)..(tmax * 1.3);
-    for (k, (name, log, get)) in specs.iter().enumerate() {
+    let axes = [
+        StudyAxis::Dt,
+        StudyAxis::Stiffness,
+        StudyAxis::Skin,
+        StudyAxis::Restitution,
+    ];
+    let mut panels = Vec::new();
+    for (name, log, get) in specs.iter() {
         let pts: Vec<Pt> = study
             .rows
             .iter()
@@ -1592,112 +1602,35 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             })
             .filter(|p| p.y.is_finite())
             .collect();
-        let area = &panels[k];
-        let ymax = pts
-            .iter()
-            .map(|p| p.y + if p.e.is_finite() { p.e } else { 0.0 })
-            .fold(0.0, f64::max)
-            .max(1e-12)
-            * 1.15;
-        let mut cb = ChartBuilder::on(area);
-        cb.caption(*name, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70);
-        if *log {
-            let ymin = pts
-                .iter()
-                .map(|p| p.y)
-                .filter(|y| *y > 0.0)
-                .fold(f64::INFINITY, f64::min)
-                .min(ymax)
-                / 3.0;
-            let mut chart = cb
-                .build_cartesian_2d(xr.clone().log_scale(), (ymin..ymax * 2.0).log_scale())
-                .map_err(|x| e(&x))?;
-            chart
-                .configure_mesh()
-                .x_desc("run time on one core: CPU seconds per run")
-                .x_labels(8)
-                .x_label_formatter(&|x| seconds_label(*x))
-                .light_line_style(WHITE)
-                .y_label_formatter(&|y| format!("{y:.0e}"))
-                .label_style(("sans-serif", 13))
-                .draw()
-                .map_err(|x| e(&x))?;
-            for p in &pts {
-                let c = colours(p.axis);
-                let lo = (p.y - p.e).max(ymin);
-                if p.e.is_finite() {
-                    chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(p.t, lo), (p.t, p.y + p.e)],
-                            c.stroke_width(1),
-                        )))
-                        .map_err(|x| e(&x))?;
-                }
-                chart
-                    .draw_series(std::iter::once(
-                        EmptyElement::at((p.t, p.y))
-                            + Circle::new((0, 0), 4, c.filled())
-                            + Text::new(
-                                p.label.clone(),
-                                (6, -14),
-                                ("sans-serif", 13).into_font().color(&c),
-                            ),
-                    ))
-                    .map_err(|x| e(&x))?;
+        let mut series = Vec::new();
+        for a in axes {
+            let of: Vec<&Pt> = pts.iter().filter(|p| p.axis == a).collect();
+            if of.is_empty() {
+                continue;
             }
-            let front = pareto(&pts);
-            chart
-                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
-                .map_err(|x| e(&x))?;
-        } else {
-            let mut chart = cb
-                .build_cartesian_2d(xr.clone().log_scale(), 0.0..ymax)
-                .map_err(|x| e(&x))?;
-            chart
-                .configure_mesh()
-                .x_desc("run time on one core: CPU seconds per run")
-                .x_labels(8)
-                .x_label_formatter(&|x| seconds_label(*x))
-                .light_line_style(WHITE)
-                .y_label_formatter(&|y| format!("{y:.2e}"))
-                .label_style(("sans-serif", 13))
-                .draw()
-                .map_err(|x| e(&x))?;
-            for p in &pts {
-                let c = colours(p.axis);
-                if p.e.is_finite() {
-                    chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(p.t, (p.y - p.e).max(0.0)), (p.t, p.y + p.e)],
-                            c.stroke_width(1),
-                        )))
-                        .map_err(|x| e(&x))?;
-                }
-                chart
-                    .draw_series(std::iter::once(
-                        EmptyElement::at((p.t, p.y))
-                            + Circle::new((0, 0), 4, c.filled())
-                            + Text::new(
-                                p.label.clone(),
-                                (6, -14),
-                                ("sans-serif", 13).into_font().color(&c),
-                            ),
-                    ))
-                    .map_err(|x| e(&x))?;
-            }
-            let front = pareto(&pts);
-            chart
-                .draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))
-                .map_err(|x| e(&x))?;
+            series.push(
+                Series::points(
+                    "",
+                    of.iter().map(|p| p.t).collect(),
+                    of.iter().map(|p| p.y).collect(),
+                    Some(of.iter().map(|p| p.e).collect()),
+                    axis_colour(a),
+                )
+                .with_marks(of.iter().map(|p| p.label.clone()).collect()),
+            );
         }
+        let (x, y): (Vec<f64>, Vec<f64>) = pareto(&pts).into_iter().unzip();
+        series.push(Series::line("", x, y, Style::Dashed, 0));
+        panels.push(PanelKind::Plot(Panel {
+            title: name.to_string(),
+            xlabel: "run time on one core: CPU seconds per run".into(),
+            ylabel: String::new(),
+            series,
+            log_x: true,
+            log_y: *log,
+        }));
     }
-    // legend panel
-    let legend = &panels[5];
-    let mut y = 40;
-    for (a, txt) in [
+    let mut lines: Vec<(Option<usize>, String)> = [
         (
             StudyAxis::Dt,
             "dt/t_osc varied (k_n/P, skin, e at the scenario's)",
@@ -1714,16 +1647,10 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
             StudyAxis::Restitution,
             "e varied (against the scenario's e)",
         ),
-    ] {
-        let c = colours(a);
-        legend
-            .draw(&Circle::new((30, y), 6, c.filled()))
-            .map_err(|x| e(&x))?;
-        legend
-            .draw(&Text::new(txt, (45, y - 8), ("sans-serif", 16)))
-            .map_err(|x| e(&x))?;
-        y += 32;
-    }
+    ]
+    .into_iter()
+    .map(|(a, t)| (Some(axis_colour(a)), t.to_string()))
+    .collect();
     for txt in [
         "errors against the finest run of each axis".to_string(),
         "(smallest dt, stiffest contact, smallest skin; e: the scenario's);".to_string(),
@@ -1732,13 +1659,14 @@ pub fn plot(study: &Study, path: &Path) -> Result<(), String> {
         "closure: the value itself, not a difference".to_string(),
         format!("study wall time {:.0} s", study.wall_seconds),
     ] {
-        legend
-            .draw(&Text::new(txt, (20, y - 8), ("sans-serif", 15)))
-            .map_err(|x| e(&x))?;
-        y += 24;
+        lines.push((None, txt));
     }
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
+    panels.push(PanelKind::Text(TextPanel { lines }));
+    let title = format!(
+        "grains study accuracy — {} ({} grains, V = {}): error vs run time, bars ±2σ, dashed: Pareto front",
+        study.scenario, study.n_grains, study.speed
+    );
+    crate::plot::draw_titled(path, Some(&title), &panels, 3, (1500, 1000))
 }
 
 /// Print the study as a table, one line per axis point.
@@ -1861,14 +1789,7 @@ fn collision_table(
     );
     for &e in es {
         for &f in dts {
-            let mut s = l.scenario.clone();
-            s.contact.restitution = e;
-            s.time.dt_over_tc = None;
-            s.time.dt_over_tosc = Some(f);
-            let ron = ron_options()
-                .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-                .expect("a scenario always serialises");
-            let v = LoadedScenario::from_str(&ron, &l.origin)?;
+            let v = with_contact(l, Some(e), None, Some(f))?;
             let r = realised_restitution(&v.scenario, registry)?;
             println!(
                 "{:>6} {:>12} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>+10.4} {:>12.5}",
@@ -1913,21 +1834,7 @@ pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), Grain
                 message,
             };
             if restitution.is_some() || stiffness.is_some() || dt_over_tosc.is_some() {
-                let mut s = l.scenario.clone();
-                if let Some(e) = restitution {
-                    s.contact.restitution = e;
-                }
-                if let Some(k) = stiffness {
-                    s.contact.stiffness = k;
-                }
-                if let Some(f) = dt_over_tosc {
-                    s.time.dt_over_tc = None;
-                    s.time.dt_over_tosc = Some(f);
-                }
-                let ron = ron_options()
-                    .to_string_pretty(&s, ron::ser::PrettyConfig::default())
-                    .expect("a scenario always serialises");
-                l = LoadedScenario::from_str(&ron, &l.origin)?;
+                l = with_contact(&l, restitution, stiffness, dt_over_tosc)?;
             }
             let mut plan = if quick {
                 StudyPlan::quick(&l)
@@ -1982,5 +1889,58 @@ pub fn command(what: StudyCommand, registry: PluginRegistry) -> Result<(), Grain
             println!("study wall time {:.1} s", study.wall_seconds);
             Ok(())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A variant through the one field-override path is the scenario the
+    /// study made before by setting the fields of its struct.
+    #[test]
+    fn variant_is_the_struct_variant() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/accuracy_cell.ron");
+        let base = LoadedScenario::from_file(&path).unwrap();
+        let plan = StudyPlan::quick(&base);
+        let p = RunParams {
+            dt_over_tosc: 0.0123,
+            stiffness: 3e3,
+            skin: 0.15,
+            restitution: 0.3,
+        };
+        let got = variant(&base, p, &plan).unwrap();
+        let mut s = base.scenario.clone();
+        s.time.dt_over_tc = None;
+        s.time.dt_over_tosc = Some(p.dt_over_tosc);
+        s.contact.stiffness = p.stiffness;
+        s.contact.restitution = p.restitution;
+        s.time.skin = p.skin;
+        if let Some(w) = plan.warmup_strain {
+            s.run.warmup_strain = w;
+        }
+        if let Some(m) = plan.strain {
+            s.run.strain = m;
+        }
+        s.watchdog.max_energy_closure = 1e3;
+        s.watchdog.max_overlap = s.watchdog.max_overlap.max(0.25);
+        let d = crate::scenario::derive(&s).unwrap();
+        let every = ((SAMPLE_TIME / d.dt).round() as u64).max(1);
+        s.observables = vec![
+            Observable::TimeSeries(TimeSeriesSpec { every }),
+            Observable::Profiles(ProfilesSpec {
+                every,
+                bin_width: 1.0,
+            }),
+            Observable::EnergyBudget(EnergyBudgetSpec { every }),
+        ];
+        s.name = format!("{}_{}", base.scenario.name, p.key());
+        let text = crate::scenario::fields::render(&s);
+        let want =
+            LoadedScenario::from_str(&text, &format!("{} [{}]", base.origin, p.key())).unwrap();
+        assert_eq!(got.source, want.source);
+        assert_eq!(got.resolved_ron(), want.resolved_ron());
+        assert_eq!(got.origin, want.origin);
+        assert!(plan.strain.is_some() && plan.warmup_strain.is_some());
     }
 }
