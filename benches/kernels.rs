@@ -12,8 +12,9 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use grains::bench::{prepare_cell, tiled_packing, widen};
 use grains::broad_phase::NeighborList;
-use grains::contact::ContactParams;
-use grains::contact::kernel::{compute_contacts, gather_forces};
+use grains::contact::kernel::{ContactModel, compute_contacts, gather_forces};
+use grains::contact::laws::{Frictionless, NormalModel, TangentialModel};
+use grains::contact::{ContactParams, Laws};
 use grains::{GrainStore, LoadedScenario, PluginRegistry, SimOptions, Simulation};
 use std::time::{Duration, Instant};
 
@@ -88,6 +89,21 @@ fn kernels(c: &mut Criterion) {
         g.throughput(Throughput::Elements(n));
         g.measurement_time(Duration::from_secs(4));
         let hist0 = p.list.hist.clone();
+        // the scenario's linear law, with and without its Coulomb spring
+        let NormalModel::Linear(normal) = p.params.normal else {
+            panic!("bench_plain uses the linear law")
+        };
+        let TangentialModel::Coulomb(coulomb) = p.params.tangential else {
+            panic!("bench_plain is frictional")
+        };
+        let mut frictional = ContactModel::new(Laws {
+            normal,
+            tangential: coulomb,
+        });
+        let mut frictionless = ContactModel::new(Laws {
+            normal,
+            tangential: Frictionless,
+        });
         for (t, pl) in &pools {
             for friction in [true, false] {
                 let name = if friction {
@@ -105,17 +121,17 @@ fn kernels(c: &mut Criterion) {
                                 }
                                 let t0 = Instant::now();
                                 if friction {
-                                    compute_contacts::<true>(
+                                    compute_contacts(
                                         &mut p.store,
                                         &mut p.list,
-                                        &p.params,
+                                        &mut frictional,
                                         p.dt,
                                     );
                                 } else {
-                                    compute_contacts::<false>(
+                                    compute_contacts(
                                         &mut p.store,
                                         &mut p.list,
-                                        &p.params,
+                                        &mut frictionless,
                                         p.dt,
                                     );
                                 }

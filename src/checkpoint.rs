@@ -29,8 +29,10 @@ use std::path::Path;
 
 /// The first bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"GRAINSCK";
-/// Version of the file layout and of the header; bumped on any change.
-pub const FORMAT_VERSION: u32 = 2;
+/// Version of the file layout and of the header; bumped on any change
+/// (3: the neighbour list's pairs no longer hold the linear law's dashpot,
+/// which the contact model derives).
+pub const FORMAT_VERSION: u32 = 3;
 /// The checkpoint's file name in a run folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 

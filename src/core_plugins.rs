@@ -5,7 +5,7 @@
 //! the systems it adds, in the module of its feature.
 
 use crate::broad_phase::BroadPhasePlugin;
-use crate::contact::{FrictionalContactPlugin, FrictionlessContactPlugin};
+use crate::contact::{ContactParams, ContactPlugin};
 use crate::forcing::{GaussianZone, LinearZone, RectangularZone, UniformZone, ZonePlugin};
 use crate::integrate::IntegrationPlugin;
 use crate::observe::gammadot::ShearRateFieldPlugin;
@@ -16,10 +16,11 @@ use crate::plugin::SimPlugin;
 use crate::scenario::{Observable, Profile, Scenario};
 use crate::walls::{PressureStepsPlugin, ServoPlugin, WallsPlugin};
 
-/// The built-in plugins a scenario calls for, in build order.
-pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
+/// The built-in plugins a scenario calls for, in build order (`contact`
+/// is its resolved contact model).
+pub fn plugins_for(s: &Scenario, contact: &ContactParams, walls: bool) -> Vec<Box<dyn SimPlugin>> {
     if s.simple_shear.is_some() {
-        return crate::simple_shear::plugins(s);
+        return crate::simple_shear::plugins(s, contact);
     }
     let mut v: Vec<Box<dyn SimPlugin>> =
         vec![Box::new(IntegrationPlugin), Box::new(BroadPhasePlugin)];
@@ -27,11 +28,10 @@ pub fn plugins_for(s: &Scenario, walls: bool) -> Vec<Box<dyn SimPlugin>> {
         .observables
         .iter()
         .any(|o| matches!(o, Observable::EnergyBudget(_)));
-    if s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0 {
-        v.push(Box::new(FrictionalContactPlugin(energy)));
-    } else {
-        v.push(Box::new(FrictionlessContactPlugin(energy)));
-    }
+    v.push(Box::new(ContactPlugin {
+        energy,
+        frictional: contact.frictional(),
+    }));
     let zones: Vec<_> = s.forcing.iter().flat_map(|f| f.zones()).collect();
     let has = |p: fn(&Profile) -> bool| zones.iter().any(|z| p(&z.profile));
     if has(|p| matches!(p, Profile::Gaussian { .. })) {

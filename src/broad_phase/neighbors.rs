@@ -1,7 +1,9 @@
 //! The Verlet neighbour list: a half list of candidate pairs sorted by the
 //! first slot, the per-pair outputs of the contact kernel, the per-pair
-//! tangential history, and the transposed index used to gather forces in a
-//! fixed order (so results do not depend on the thread count).
+//! contact state and tangential history, and the transposed index used to
+//! gather forces in a fixed order (so results do not depend on the thread
+//! count). What the contact law derives per pair lives with the law
+//! (`crate::contact::ContactModel`).
 
 use super::cells::CellGrid;
 use crate::contact::LeImage;
@@ -9,15 +11,13 @@ use crate::store::{FREE, GrainStore};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 
-/// A candidate pair `i < j` and its dashpot coefficient `c = 2ζ√(k_n m_eff)`.
+/// A candidate pair `i < j`.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pair {
     /// First slot (the row).
     pub i: u32,
     /// Second slot.
     pub j: u32,
-    /// Normal dashpot coefficient of this pair.
-    pub damp: f64,
 }
 
 /// The force a pair exerted this step: what the gather reads, kept apart
@@ -57,8 +57,6 @@ pub struct NeighborList {
     /// below `skin`). The list is rebuilt before any grain has moved
     /// `(skin − range)/2`, so every pair with a gap below `range` is in it.
     pub range: f64,
-    /// Damping prefactor 2ζ√k_n (pair dashpot = this × √m_eff).
-    pub damp_prefactor: f64,
     /// Carry tangential history across rebuilds (frictional law only).
     pub keep_history: bool,
     /// Candidate pairs, sorted by `i`.
@@ -81,11 +79,12 @@ pub struct NeighborList {
     pub builds: u64,
     /// Force a rebuild at the next broad-phase run.
     pub dirty: bool,
-    /// Per-chunk energy sums of the energy-accounting contact kernel
-    /// (scratch, reused every step and not checkpointed; empty for the
-    /// plain kernel).
+    /// Whether the contact law's per-pair constants were derived from the
+    /// current pairs: cleared at every build (and false in a list restored
+    /// from a checkpoint, which does not keep it), set by the contact
+    /// kernel when it derives them.
     #[serde(skip)]
-    pub chunk_energy: Vec<crate::contact::ChunkEnergy>,
+    pub constants_current: bool,
     /// Each grain's total contact force and torque (`f`, and the torque
     /// itself in `t`) of the last step, by slot: the energy-accounting
     /// kernel's trapezoidal contact work needs the previous step's. Empty
@@ -95,10 +94,9 @@ pub struct NeighborList {
 
 impl NeighborList {
     /// An empty list that will build on first use.
-    pub fn new(skin: f64, damp_prefactor: f64, keep_history: bool) -> Self {
+    pub fn new(skin: f64, keep_history: bool) -> Self {
         Self {
             skin,
-            damp_prefactor,
             keep_history,
             dirty: true,
             ..Default::default()
@@ -242,6 +240,7 @@ impl NeighborList {
         store.max_disp2 = None;
         self.builds += 1;
         self.dirty = false;
+        self.constants_current = false;
     }
 
     /// The candidate pairs of the walled (z-bounded) grid, row by row.
@@ -270,16 +269,9 @@ impl NeighborList {
                         let d = store.min_image(store.pos[j] - pi);
                         let cut = ri + store.radius[j] + self.skin;
                         if d.length_squared() < cut * cut {
-                            let (mi, mj) = (store.mass[i], store.mass[j]);
-                            let meff = match (store.body[i], store.body[j]) {
-                                (FREE, FREE) => mi * mj / (mi + mj),
-                                (FREE, _) => mi,
-                                _ => mj,
-                            };
                             self.pairs.push(Pair {
                                 i: i as u32,
                                 j: j as u32,
-                                damp: self.damp_prefactor * meff.sqrt(),
                             });
                         }
                     }
@@ -319,11 +311,9 @@ impl NeighborList {
                         let (d, _) = le.nearest(store.pos[j] - pi, w);
                         let cut = ri + store.radius[j] + self.skin;
                         if d.length_squared() < cut * cut {
-                            let (mi, mj) = (store.mass[i], store.mass[j]);
                             self.pairs.push(Pair {
                                 i: i as u32,
                                 j: j as u32,
-                                damp: self.damp_prefactor * (mi * mj / (mi + mj)).sqrt(),
                             });
                         }
                     }

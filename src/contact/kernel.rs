@@ -9,12 +9,10 @@
 //! order. The sums are therefore formed in the same fixed order for any
 //! thread count, and the result is bit-identical.
 
-use super::normal::normal_force;
-use super::params::ContactParams;
-use super::tangential::tangential_force;
+use super::laws::{Laws, NormalLaw, PairGeometry, TangentialLaw, tangential_force};
 use crate::broad_phase::{NeighborList, OPEN, Pair, PairForce, SLIDING, STICKING};
 use crate::clock::Clock;
-use crate::store::GrainStore;
+use crate::store::{FREE, GrainStore};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -45,7 +43,8 @@ fn perp(n: DVec2) -> DVec2 {
 /// slip losses it already has in registers (see `docs/performance.md`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactEnergy {
-    /// Σ ½ k_n δ² + ½ k_t |s|² over contacts, after this step.
+    /// The normal and tangential springs' stored energy summed over
+    /// contacts after this step (Σ ½ k_n δ² + ½ k_t |s|² for the linear law).
     pub elastic: f64,
     /// Dashpot and no-tension losses this step: the pairs' exact discrete
     /// dissipation (trapezoidal work on the actual displacements less the
@@ -60,15 +59,68 @@ pub struct ContactEnergy {
 /// its contacts' stored energy is formed from, and its slip losses.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChunkEnergy {
-    /// Σ δ² over the chunk's contacts.
+    /// Σ of the normal law's energy terms over the chunk's contacts
+    /// ([`NormalLaw::energy_term`]: δ² for the linear law).
     pub delta2: f64,
-    /// Σ |s|² of the chunk's tangential springs.
+    /// Σ of the tangential law's energy terms of the chunk's springs
+    /// ([`TangentialLaw::energy_term`]: |s|² for the Coulomb law).
     pub spring2: f64,
     /// Σ of the slip losses of the chunk's sliding contacts.
     pub slip: f64,
     /// Σ over the chunk's grains of `(F_old + F)·v + (T_old + T) ω`: twice
     /// the contact work on them per unit time (filled by the gather).
     pub work2: f64,
+}
+
+/// The contact model of a run as the kernel reads it: the laws, each
+/// pair's constants (aligned with the neighbour list's pairs, derived at
+/// every build; not checkpointed) and the energy kernel's per-chunk
+/// scratch.
+#[derive(Resource, Debug)]
+pub struct ContactModel<N: NormalLaw, T: TangentialLaw> {
+    /// The laws.
+    pub laws: Laws<N, T>,
+    /// The constants of each pair of the list.
+    pub pair: Vec<(N::Pair, T::Pair)>,
+    /// Per-chunk energy sums of the energy-accounting kernel (scratch,
+    /// reused every step; empty for the plain kernel).
+    pub chunk_energy: Vec<ChunkEnergy>,
+}
+
+impl<N: NormalLaw, T: TangentialLaw> ContactModel<N, T> {
+    /// A model of the laws `laws`, its pair constants derived at first use.
+    pub fn new(laws: Laws<N, T>) -> Self {
+        Self {
+            laws,
+            pair: Vec::new(),
+            chunk_energy: Vec::new(),
+        }
+    }
+
+    /// Derive the pair constants again if the list was rebuilt (or
+    /// restored) since they were.
+    #[inline]
+    pub fn refresh(&mut self, st: &GrainStore, nl: &mut NeighborList) {
+        if nl.constants_current && self.pair.len() == nl.pairs.len() {
+            return;
+        }
+        self.pair.clear();
+        self.pair.extend(nl.pairs.iter().map(|p| {
+            let (i, j) = (p.i as usize, p.j as usize);
+            let (mi, mj) = (st.mass[i], st.mass[j]);
+            let meff = match (st.body[i], st.body[j]) {
+                (FREE, FREE) => mi * mj / (mi + mj),
+                (FREE, _) => mi,
+                _ => mj,
+            };
+            let (ri, rj) = (st.radius[i], st.radius[j]);
+            self.laws.pair(PairGeometry {
+                meff,
+                reff: ri * rj / (ri + rj),
+            })
+        }));
+        nl.constants_current = true;
+    }
 }
 
 /// The grain arrays the pair loop reads.
@@ -200,24 +252,37 @@ fn touching_pairs<const LE: bool>(
     (m, q)
 }
 
-/// One touching pair `p` (its `Touch` is `t`). Writes the pair's force,
-/// state and spring, and returns its force on `i` and its torque
-/// coefficient `c` (torque `r c` on either grain). With `ENERGY`, adds the
-/// contact's δ², |s|² and slip losses to `en` (no branch beyond the plain
-/// kernel's).
+/// What one pair's kernel writes: its force, its state and its spring.
+struct PairOut<'a> {
+    out: &'a mut PairForce,
+    state: &'a mut u8,
+    hist: &'a mut DVec2,
+}
+
+/// What every pair's kernel reads: the grains, the laws and the step.
+#[derive(Clone, Copy)]
+struct Ctx<'a, N, T> {
+    view: View<'a>,
+    laws: &'a Laws<N, T>,
+    dt: f64,
+}
+
+/// One touching pair `p` (its `Touch` is `t`, its law constants `pc`).
+/// Writes the pair's force, state and spring, and returns its force on
+/// `i` and its torque coefficient `c` (torque `r c` on either grain). With
+/// `ENERGY`, adds the contact's energy terms and slip losses to `en` (no
+/// branch beyond the plain kernel's).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn contact_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
+fn contact_kernel<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: bool>(
     p: &Pair,
     t: &Touch,
-    out: &mut PairForce,
-    state: &mut u8,
-    hist: &mut DVec2,
-    st: &View,
-    prm: &ContactParams,
-    dt: f64,
+    pc: &(N::Pair, T::Pair),
+    w: PairOut,
+    cx: &Ctx<N, T>,
     en: &mut ChunkEnergy,
 ) -> (DVec2, f64) {
+    let st = &cx.view;
+    let PairOut { out, state, hist } = w;
     let (i, j) = (p.i as usize, p.j as usize);
     let (ri, rj) = (st.radius[i], st.radius[j]);
     let rs = ri + rj;
@@ -230,12 +295,15 @@ fn contact_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
         vrel.x -= t.dv_le;
     }
     let vn = vrel.dot(n);
-    let fn_mag = normal_force(prm.kn, p.damp, delta, vn);
+    let fn_mag = cx.laws.normal.force(&pc.0, delta, vn);
     let mut f = -fn_mag * n;
     let (mut c, mut new_state) = (0.0, STICKING);
-    if FRICTION {
+    let mut kt = 0.0;
+    if T::FRICTION {
         let vt = vrel - vn * n;
-        let (ft, sliding, lost) = tangential_force(hist, n, vt, dt, prm.kt, prm.mu, fn_mag);
+        let tl = &cx.laws.tangential;
+        kt = tl.stiffness(&pc.1, delta);
+        let (ft, sliding, lost) = tangential_force(hist, n, vt, cx.dt, kt, tl.friction(), fn_mag);
         f += ft;
         c = n.perp_dot(ft);
         if sliding {
@@ -248,34 +316,34 @@ fn contact_kernel<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     *out = PairForce { f, t: c };
     *state = new_state;
     if ENERGY {
-        en.delta2 += delta * delta;
-        if FRICTION {
-            en.spring2 += hist.length_squared();
+        en.delta2 += cx.laws.normal.energy_term(&pc.0, delta);
+        if T::FRICTION {
+            en.spring2 += cx.laws.tangential.energy_term(kt, hist.length_squared());
         }
     }
     (f, c)
 }
 
-/// Compute every pair's force (law chosen at compile time) and gather them.
-pub fn compute_contacts<const FRICTION: bool>(
+/// Compute every pair's force (laws chosen at compile time) and gather them.
+pub fn compute_contacts<N: NormalLaw, T: TangentialLaw>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
-    prm: &ContactParams,
+    model: &mut ContactModel<N, T>,
     dt: f64,
 ) {
-    contacts_impl::<FRICTION, false, false>(st, nl, prm, dt, LeImage::default());
+    contacts_impl::<N, T, false, false>(st, nl, model, dt, LeImage::default());
 }
 
 /// As [`compute_contacts`] in a Lees–Edwards box (periodic in z with the
 /// image `le`): the same kernel with the image selection compiled in.
-pub fn compute_contacts_le<const FRICTION: bool>(
+pub fn compute_contacts_le<N: NormalLaw, T: TangentialLaw>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
-    prm: &ContactParams,
+    model: &mut ContactModel<N, T>,
     dt: f64,
     le: LeImage,
 ) {
-    contacts_impl::<FRICTION, false, true>(st, nl, prm, dt, le);
+    contacts_impl::<N, T, false, true>(st, nl, model, dt, le);
 }
 
 /// As [`compute_contacts`], and return the step's contact energy terms;
@@ -284,16 +352,17 @@ pub fn compute_contacts_le<const FRICTION: bool>(
 /// the contact forces is formed from each grain's contact force and torque
 /// of the previous step, which the list keeps from the first call on
 /// (`NeighborList::grain_contact`).
-pub fn compute_contacts_with_energy<const FRICTION: bool>(
+pub fn compute_contacts_with_energy<N: NormalLaw, T: TangentialLaw>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
-    prm: &ContactParams,
+    model: &mut ContactModel<N, T>,
     dt: f64,
     elastic_before: f64,
 ) -> ContactEnergy {
     let (delta2, spring2, slip, work2) =
-        contacts_impl::<FRICTION, true, false>(st, nl, prm, dt, LeImage::default());
-    let elastic = 0.5 * (prm.kn * delta2 + prm.kt * spring2);
+        contacts_impl::<N, T, true, false>(st, nl, model, dt, LeImage::default());
+    let l = &model.laws;
+    let elastic = 0.5 * (l.normal.energy_of_sum(delta2) + l.tangential.energy_of_sum(spring2));
     let work = 0.5 * dt * work2;
     ContactEnergy {
         elastic,
@@ -321,16 +390,23 @@ impl<T> SharedMut<T> {
 }
 
 /// The pair loop and the gather; with `ENERGY`, returns
-/// (Σ δ², Σ |s|², Σ slip losses, Σ_grains (F_old + F)·v + (T_old + T) ω),
-/// each reduced over fixed chunks in chunk order.
-fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
+/// (Σ normal energy terms, Σ tangential energy terms, Σ slip losses,
+/// Σ_grains (F_old + F)·v + (T_old + T) ω), each reduced over fixed chunks
+/// in chunk order.
+fn contacts_impl<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: bool>(
     st: &mut GrainStore,
     nl: &mut NeighborList,
-    prm: &ContactParams,
+    model: &mut ContactModel<N, T>,
     dt: f64,
     le: LeImage,
 ) -> (f64, f64, f64, f64) {
     let n = st.len();
+    model.refresh(st, nl);
+    let ContactModel {
+        laws,
+        pair: pair_consts,
+        chunk_energy,
+    } = model;
     let NeighborList {
         pairs,
         out,
@@ -339,14 +415,13 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
         row_start,
         rev_start,
         rev_pair,
-        chunk_energy,
         grain_contact,
         ..
     } = nl;
     assert_eq!(row_start.len(), n + 1, "neighbour list out of date");
     assert_eq!(out.len(), pairs.len());
     assert_eq!(state.len(), pairs.len());
-    if FRICTION && hist.len() != pairs.len() {
+    if T::FRICTION && hist.len() != pairs.len() {
         hist.resize(pairs.len(), DVec2::ZERO);
     }
     if ENERGY && grain_contact.len() != n {
@@ -382,7 +457,7 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
     }
     let out_p = SharedMut(out.as_mut_ptr());
     let state_p = SharedMut(state.as_mut_ptr());
-    let hist_p = SharedMut(if FRICTION {
+    let hist_p = SharedMut(if T::FRICTION {
         hist.as_mut_ptr()
     } else {
         std::ptr::null_mut()
@@ -393,6 +468,12 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
         std::ptr::null_mut()
     });
     let pairs: &[Pair] = pairs;
+    let pair_consts: &[(N::Pair, T::Pair)] = pair_consts;
+    let cx = Ctx {
+        view,
+        laws: &*laws,
+        dt,
+    };
     let row_start: &[u32] = row_start;
     let chunk = |(c, (fc, tc)): (usize, (&mut [DVec2], &mut [f64]))| {
         let g0 = c * ROW_CHUNK;
@@ -401,12 +482,13 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
         let o = unsafe { out_p.slice(k0, k1) };
         let s = unsafe { state_p.slice(k0, k1) };
         let mut dummy = DVec2::ZERO;
-        let h: &mut [DVec2] = if FRICTION {
+        let h: &mut [DVec2] = if T::FRICTION {
             unsafe { hist_p.slice(k0, k1) }
         } else {
             &mut []
         };
         let pr = &pairs[k0..k1];
+        let pc = &pair_consts[k0..k1];
         // each row's sum in pair order, over the touching pairs only (an
         // open pair's force and torque are zero)
         fc.fill(DVec2::ZERO);
@@ -425,17 +507,20 @@ fn contacts_impl<const FRICTION: bool, const ENERGY: bool, const LE: bool>(
                 let k = b0 + k as usize;
                 o[k] = PairForce::default();
                 s[k] = OPEN;
-                if FRICTION {
+                if T::FRICTION {
                     h[k] = DVec2::ZERO;
                 }
             }
             for t in &touch[..m] {
                 let k = b0 + t.k as usize;
                 let p = &pr[k];
-                let hk = if FRICTION { &mut h[k] } else { &mut dummy };
-                let (f, cc) = contact_kernel::<FRICTION, ENERGY, LE>(
-                    p, t, &mut o[k], &mut s[k], hk, &view, prm, dt, &mut acc,
-                );
+                let hk = if T::FRICTION { &mut h[k] } else { &mut dummy };
+                let w = PairOut {
+                    out: &mut o[k],
+                    state: &mut s[k],
+                    hist: hk,
+                };
+                let (f, cc) = contact_kernel::<N, T, ENERGY, LE>(p, t, &pc[k], w, &cx, &mut acc);
                 let r = p.i as usize - g0;
                 fc[r] += f;
                 tc[r] += view.radius[p.i as usize] * cc;
@@ -671,14 +756,14 @@ pub fn gather_forces(st: &mut GrainStore, nl: &NeighborList) {
     );
 }
 
-/// System of the `Contacts` set for the law selected by `FRICTION`.
-pub fn contact_system<const FRICTION: bool>(
+/// System of the `Contacts` set for the laws `N`, `T`.
+pub fn contact_system<N: NormalLaw, T: TangentialLaw>(
     mut store: ResMut<GrainStore>,
     mut list: ResMut<NeighborList>,
-    params: Res<ContactParams>,
+    mut model: ResMut<ContactModel<N, T>>,
     clock: Res<Clock>,
 ) {
-    compute_contacts::<FRICTION>(&mut store, &mut list, &params, clock.dt);
+    compute_contacts(&mut store, &mut list, &mut model, clock.dt);
 }
 
 /// The step's contact energy terms, written by [`contact_energy_system`].
@@ -688,17 +773,17 @@ pub struct StepContactEnergy(pub ContactEnergy);
 /// System of the `Contacts` set that also accounts the contact energy
 /// (scheduled instead of [`contact_system`] when a scenario asks for the
 /// energy budget).
-pub fn contact_energy_system<const FRICTION: bool>(
+pub fn contact_energy_system<N: NormalLaw, T: TangentialLaw>(
     mut store: ResMut<GrainStore>,
     mut list: ResMut<NeighborList>,
-    params: Res<ContactParams>,
+    mut model: ResMut<ContactModel<N, T>>,
     clock: Res<Clock>,
     mut energy: ResMut<StepContactEnergy>,
 ) {
-    energy.0 = compute_contacts_with_energy::<FRICTION>(
+    energy.0 = compute_contacts_with_energy(
         &mut store,
         &mut list,
-        &params,
+        &mut model,
         clock.dt,
         energy.0.elastic,
     );
@@ -707,7 +792,22 @@ pub fn contact_energy_system<const FRICTION: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::store::{FREE, GrainInit};
+    use crate::contact::ContactParams;
+    use crate::contact::laws::{Coulomb, LinearDashpot};
+    use crate::store::GrainInit;
+
+    type Model = ContactModel<LinearDashpot, Coulomb>;
+
+    /// The linear law with Coulomb friction of `prm`.
+    fn model(prm: &ContactParams) -> Model {
+        match (prm.normal, prm.tangential) {
+            (
+                crate::contact::laws::NormalModel::Linear(normal),
+                crate::contact::laws::TangentialModel::Coulomb(tangential),
+            ) => ContactModel::new(Laws { normal, tangential }),
+            _ => unreachable!("a frictional linear law"),
+        }
+    }
 
     /// A small deterministic generator in [−1, 1) (test input only).
     struct Lcg(u64);
@@ -741,7 +841,7 @@ mod tests {
             }
         }
         let mut st = GrainStore::new(8.0 * 0.99, &inits, [-20.0, 20.0]);
-        let mut nl = NeighborList::new(0.5, prm.damp_prefactor, true);
+        let mut nl = NeighborList::new(0.5, true);
         nl.rebuild(&mut st);
         (st, nl, prm)
     }
@@ -772,6 +872,7 @@ mod tests {
     fn energy_kernel_books_each_pairs_discrete_dissipation() {
         let (mut st, mut nl, prm) = patch(7);
         let (mut st_plain, mut nl_plain, _) = patch(7);
+        let (mut m, mut m_plain) = (model(&prm), model(&prm));
         let dt = 1e-3;
         let mut g = Lcg(99);
         let mut prev = ContactEnergy::default();
@@ -797,8 +898,8 @@ mod tests {
             }
             let old_out = nl.out.clone();
             let old_state = nl.state.clone();
-            let e = compute_contacts_with_energy::<true>(&mut st, &mut nl, &prm, dt, prev.elastic);
-            compute_contacts::<true>(&mut st_plain, &mut nl_plain, &prm, dt);
+            let e = compute_contacts_with_energy(&mut st, &mut nl, &mut m, dt, prev.elastic);
+            compute_contacts(&mut st_plain, &mut nl_plain, &mut m_plain, dt);
             assert_eq!(st.force, st_plain.force);
             assert_eq!(st.torque, st_plain.torque);
             let e_new = pair_energy(&st, &nl, &prm);

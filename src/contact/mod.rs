@@ -1,56 +1,78 @@
-//! Contact forces: the linear spring-dashpot normal law, the tangential
-//! spring with a Coulomb cap, and the kernel that applies them over the
-//! neighbour list (monomorphised per law: the frictionless kernel contains
-//! no tangential code).
+//! Contact forces: the contact laws as sub-models (`laws`: a normal law and
+//! a tangential law, each in its own file and picked by name), the model a
+//! scenario resolves to (`params`), and the kernel that applies them over
+//! the neighbour list, monomorphised per pair of laws (the frictionless
+//! kernel contains no tangential code).
 
 pub mod kernel;
-pub mod normal;
+pub mod laws;
 pub mod params;
-pub mod tangential;
 
 pub use kernel::{
-    ChunkEnergy, ContactEnergy, LeImage, StepContactEnergy, compute_contacts, compute_contacts_le,
-    compute_contacts_with_energy, contact_energy_system, contact_system, gather_forces,
+    ChunkEnergy, ContactEnergy, ContactModel, LeImage, StepContactEnergy, compute_contacts,
+    compute_contacts_le, compute_contacts_with_energy, contact_energy_system, contact_system,
+    gather_forces,
 };
+pub use laws::{Laws, NormalLaw, TangentialLaw, WithLaws};
 pub use params::ContactParams;
 
 use crate::error::GrainsError;
 use crate::plugin::{SimBuilder, SimPlugin};
 use crate::schedule::StepSet;
 
-/// The normal spring-dashpot law alone (μ_p = 0); the flag selects the
-/// kernel that also accounts contact energy (for the energy budget).
-pub struct FrictionlessContactPlugin(pub bool);
-impl SimPlugin for FrictionlessContactPlugin {
+/// The contact laws of the scenario ([`ContactParams`]) on the walled
+/// cell's neighbour list. A law with a tangential force makes the list
+/// keep the spring history.
+pub struct ContactPlugin {
+    /// Schedule the kernel that also accounts contact energy (for the
+    /// energy budget).
+    pub energy: bool,
+    /// Whether the laws exert a tangential force ([`ContactParams::frictional`]):
+    /// names the plugin.
+    pub frictional: bool,
+}
+impl SimPlugin for ContactPlugin {
     fn name(&self) -> String {
-        "contact_frictionless".into()
+        if self.frictional {
+            "contact_frictional".into()
+        } else {
+            "contact_frictionless".into()
+        }
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        if self.0 {
-            b.add_system(StepSet::Contacts, contact_energy_system::<false>);
-        } else {
-            b.add_system(StepSet::Contacts, contact_system::<false>);
-        }
+        let prm = *b.world.resource::<ContactParams>();
+        laws::dispatch(
+            &prm.normal,
+            &prm.tangential,
+            Schedule {
+                b,
+                energy: self.energy,
+            },
+        );
         Ok(())
     }
 }
 
-/// The normal law plus the tangential spring with Coulomb cap and its
-/// history; the flag selects the energy-accounting kernel.
-pub struct FrictionalContactPlugin(pub bool);
-impl SimPlugin for FrictionalContactPlugin {
-    fn name(&self) -> String {
-        "contact_frictional".into()
-    }
-    fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
-        b.world
-            .resource_mut::<crate::broad_phase::NeighborList>()
-            .keep_history = true;
-        if self.0 {
-            b.add_system(StepSet::Contacts, contact_energy_system::<true>);
-        } else {
-            b.add_system(StepSet::Contacts, contact_system::<true>);
+/// Insert the [`ContactModel`] of the laws and schedule their kernel.
+struct Schedule<'a, 'w> {
+    b: &'a mut SimBuilder<'w>,
+    energy: bool,
+}
+
+impl WithLaws for Schedule<'_, '_> {
+    type Out = ();
+    fn run<N: NormalLaw, T: TangentialLaw>(self, laws: Laws<N, T>) {
+        let b = self.b;
+        if T::FRICTION {
+            b.world
+                .resource_mut::<crate::broad_phase::NeighborList>()
+                .keep_history = true;
         }
-        Ok(())
+        b.world.insert_resource(ContactModel::new(laws));
+        if self.energy {
+            b.add_system(StepSet::Contacts, contact_energy_system::<N, T>);
+        } else {
+            b.add_system(StepSet::Contacts, contact_system::<N, T>);
+        }
     }
 }

@@ -1,132 +1,199 @@
-//! Contact-law constants derived from the scenario: stiffnesses, the damping
-//! ratio that realises the requested restitution, the binary contact time and
-//! the integrator's stability limit.
-//!
-//! The normal force is `f_n = max(0, k_n δ + c δ̇)` with `c = 2 ζ √(k_n m_eff)`
-//! set per pair from its effective mass. Because the force is cut at zero (no
-//! attraction), a contact ends when `k_n δ + c δ̇` reaches zero, before the
-//! overlap does, and the realised restitution is larger than the textbook
-//! `exp(−π ζ/√(1−ζ²))` (Schwager & Pöschel, PRE 2007). grains solves the exact
-//! no-tension relation for ζ, so every pair and every wall contact has exactly
-//! the requested e.
+//! The contact model of a scenario, derived once (by validation, see
+//! [`crate::scenario::Derived::contact`]): the normal and tangential laws
+//! it names, and the reference constants the rest of grains reads (the
+//! time scales, the servo's damping, the box stiffness of simple shear).
 
-/// Realised restitution and contact duration (in units of 1/ω₀) of a
-/// no-tension linear spring-dashpot with damping ratio `zeta`.
-pub fn no_tension_collision(zeta: f64) -> (f64, f64) {
-    let b = zeta;
-    if zeta < 1.0 - 1e-9 {
-        let w = (1.0 - b * b).sqrt();
-        let th = (2.0 * b * w).atan2(b * b - w * w);
-        let t = th / w;
-        let e = -(-b * t).exp() * ((w * t).cos() - b / w * (w * t).sin());
-        (e, t)
-    } else if zeta <= 1.0 + 1e-9 {
-        // critical damping: δ = t e^{-t}, force zero at t = 2
-        ((-2.0f64).exp(), 2.0)
-    } else {
-        let w = (b * b - 1.0).sqrt();
-        let t = (2.0 * b * w / (b * b + w * w)).atanh() / w;
-        // e^{-bt}(cosh wt − (b/w) sinh wt), written to avoid cancellation
-        let ep = (-(b - w) * t).exp();
-        let em = (-(b + w) * t).exp();
-        let e = -(0.5 * (ep + em) - 0.5 * b / w * (ep - em));
-        (e, t)
-    }
-}
+pub use super::laws::linear::{damping_ratio_for_restitution, no_tension_collision};
+use super::laws::{
+    self, Coulomb, Frictionless, LawInput, Laws, LinearDashpot, NormalLaw, NormalModel,
+    PairGeometry, TangentialLaw, TangentialModel, WithLaws,
+};
 
-/// The damping ratio ζ whose no-tension collision has restitution `e`.
-/// Errors for e outside (0, 1]: e = 0 needs an infinite dashpot.
-pub fn damping_ratio_for_restitution(e: f64) -> Result<f64, String> {
-    if !(e > 0.0 && e <= 1.0) {
-        return Err(format!(
-            "must be in (0, 1], got {e} (e = 0 would need an infinite dashpot; use e.g. 0.01)"
-        ));
-    }
-    if e == 1.0 {
-        return Ok(0.0);
-    }
-    // e(ζ) decreases monotonically from 1 to 0; bisect in log ζ.
-    let (mut lo, mut hi) = (1e-12f64.ln(), 1e6f64.ln());
-    if no_tension_collision(hi.exp()).0 > e {
-        return Err(format!(
-            "{e} is below the smallest restitution representable"
-        ));
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if no_tension_collision(mid.exp()).0 > e {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Ok((0.5 * (lo + hi)).exp())
-}
+/// How much above the reference force P_w d̄ the stability limit of a law
+/// whose stiffness grows with the force (Hertz's) is evaluated: force
+/// chains of dense flows carry a few times the mean contact force, and the
+/// limit varies only as the force's 1/6 power.
+pub const STABILITY_FORCE_FACTOR: f64 = 100.0;
 
-/// The constants the contact kernels read.
-#[derive(Debug, Clone, Copy, bevy_ecs::prelude::Resource)]
+/// The resolved contact model: the laws and reference constants.
+#[derive(Debug, Clone, Copy, PartialEq, bevy_ecs::prelude::Resource)]
 pub struct ContactParams {
-    /// Normal stiffness k_n.
+    /// The normal law.
+    pub normal: NormalModel,
+    /// The tangential law (frictionless at μ_p = 0).
+    pub tangential: TangentialModel,
+    /// Normal stiffness k_n (the linear law's; for a law whose stiffness
+    /// varies, its tangent stiffness at the reference force of a mean pair).
     pub kn: f64,
-    /// Tangential stiffness k_t.
+    /// Tangential stiffness k_t (likewise at the reference force).
     pub kt: f64,
     /// Coulomb coefficient μ_p.
     pub mu: f64,
-    /// Damping ratio ζ (the same for every pair).
+    /// The normal law's damping constant (ζ of the linear law, α of Tsuji's).
     pub zeta: f64,
-    /// 2 ζ √k_n, so that a pair's dashpot is this × √m_eff.
+    /// A pair's normal dashpot is this × √m_eff (2ζ√k_n for the linear
+    /// law; at the reference force for Hertz's).
     pub damp_prefactor: f64,
+    /// Effective radius of the reference pair (two mean grains).
+    pub reff: f64,
+    /// Reference closing speed √(P_w/ρ) of the contact time.
+    pub speed: f64,
+    /// Reference force P_w d̄.
+    pub force: f64,
 }
 
 impl ContactParams {
-    /// Build from stiffness, tangential ratio, friction and restitution.
+    /// The linear law of stiffness `kn` and restitution `e` with the
+    /// Coulomb spring `kt_ratio` k_n and friction `mu` (frictionless when
+    /// either is 0), for unit grains (reference pair radius ¼, speed 1,
+    /// force 1; only a law whose constants depend on them reads those).
     pub fn new(kn: f64, kt_ratio: f64, mu: f64, e: f64) -> Result<Self, String> {
-        let zeta = damping_ratio_for_restitution(e)?;
+        let n = LinearDashpot::new(kn, e)?;
+        let t = if mu > 0.0 && kt_ratio > 0.0 {
+            TangentialModel::Coulomb(Coulomb {
+                kt: kt_ratio * kn,
+                mu,
+            })
+        } else {
+            TangentialModel::Frictionless(Frictionless)
+        };
         Ok(Self {
+            normal: NormalModel::Linear(n),
+            tangential: t,
             kn,
             kt: kt_ratio * kn,
             mu,
-            zeta,
-            damp_prefactor: 2.0 * zeta * kn.sqrt(),
+            zeta: n.zeta,
+            damp_prefactor: n.damp_prefactor,
+            reff: 0.25,
+            speed: 1.0,
+            force: 1.0,
         })
     }
 
-    /// Duration of a binary contact between bodies of effective mass `meff`.
-    pub fn contact_time(&self, meff: f64) -> f64 {
-        let w0 = (self.kn / meff).sqrt();
-        no_tension_collision(self.zeta).1 / w0
+    /// The model a scenario's contact section names (see
+    /// [`laws::resolve`]); `speed` is the reference closing speed.
+    pub fn resolve(
+        input: &LawInput,
+        speed: f64,
+        present: &dyn Fn(&str) -> bool,
+    ) -> Result<Self, laws::LawError> {
+        let (normal, tangential) = laws::resolve(input, present)?;
+        let g = input.mean_pair;
+        let kn = laws::normal_stiffness(&normal, g, input.force);
+        struct Ref(PairGeometry, f64);
+        impl WithLaws for Ref {
+            type Out = (f64, f64);
+            fn run<N: NormalLaw, T: TangentialLaw>(self, l: Laws<N, T>) -> (f64, f64) {
+                let delta = l.normal.overlap_at(self.0, self.1);
+                (
+                    l.normal.damping_constant(),
+                    l.tangential.stiffness_at(self.0, delta),
+                )
+            }
+        }
+        let (zeta, kt_law) = laws::dispatch(&normal, &tangential, Ref(g, input.force));
+        // the linear law's constants exactly as it defines them
+        let (damp_prefactor, kt) = match normal {
+            NormalModel::Linear(n) => (n.damp_prefactor, input.spec.tangential_ratio * n.kn),
+            _ => {
+                // the dashpot of the linearised contact at the reference
+                // force: c = damp_prefactor √m_eff, ζ_ref = c/(2√(k_n m))
+                let c = reference_dashpot(&normal, &tangential, g, input.force);
+                (c / g.meff.sqrt(), kt_law)
+            }
+        };
+        Ok(Self {
+            normal,
+            tangential,
+            kn,
+            kt,
+            mu: input.spec.friction,
+            zeta,
+            damp_prefactor,
+            reff: g.reff,
+            speed,
+            force: input.force,
+        })
     }
 
-    /// Largest stable velocity-Verlet step for the lightest pair `meff_min`:
-    /// normal mode with damping, `2(√(1+ζ²) − ζ)/ω_n`, and the tangential
-    /// mode of two disks with rotation, `ω_t² = 3 k_t / m_eff`.
-    pub fn stability_limit(&self, meff_min: f64) -> f64 {
-        let wn = (self.kn / meff_min).sqrt();
-        let z = self.zeta;
-        let normal = 2.0 * ((1.0 + z * z).sqrt() - z) / wn;
-        if self.mu > 0.0 && self.kt > 0.0 {
-            let wt = (3.0 * self.kt / meff_min).sqrt();
-            normal.min(2.0 / wt)
-        } else {
-            normal
+    /// Duration of a binary contact between bodies of effective mass
+    /// `meff` (and the reference radius and closing speed).
+    pub fn contact_time(&self, meff: f64) -> f64 {
+        self.contact_time_of(
+            PairGeometry {
+                meff,
+                reff: self.reff,
+            },
+            self.speed,
+        )
+    }
+
+    /// Duration of a binary contact of the pair `g` closing at `v`.
+    pub fn contact_time_of(&self, g: PairGeometry, v: f64) -> f64 {
+        struct Tc(PairGeometry, f64);
+        impl WithLaws for Tc {
+            type Out = f64;
+            fn run<N: NormalLaw, T: TangentialLaw>(self, l: Laws<N, T>) -> f64 {
+                l.normal.contact_time(self.0, self.1)
+            }
         }
+        laws::dispatch(&self.normal, &self.tangential, Tc(g, v))
+    }
+
+    /// Largest stable velocity-Verlet step for the lightest pair `meff_min`
+    /// (at the reference radius): see [`Self::stability_limit_of`].
+    pub fn stability_limit(&self, meff_min: f64) -> f64 {
+        self.stability_limit_of(PairGeometry {
+            meff: meff_min,
+            reff: self.reff,
+        })
+    }
+
+    /// Largest stable velocity-Verlet step of the pair `g`: normal mode
+    /// with damping and the tangential mode of two disks with rotation
+    /// ([`Laws::stability_limit`]), at [`STABILITY_FORCE_FACTOR`] times the
+    /// reference force (which the linear law does not depend on).
+    pub fn stability_limit_of(&self, g: PairGeometry) -> f64 {
+        struct Lim(PairGeometry, f64);
+        impl WithLaws for Lim {
+            type Out = f64;
+            fn run<N: NormalLaw, T: TangentialLaw>(self, l: Laws<N, T>) -> f64 {
+                l.stability_limit(self.0, self.1)
+            }
+        }
+        laws::dispatch(
+            &self.normal,
+            &self.tangential,
+            Lim(g, STABILITY_FORCE_FACTOR * self.force),
+        )
+    }
+
+    /// Whether the tangential law exerts a force (μ_p > 0 and k_t > 0).
+    pub fn frictional(&self) -> bool {
+        !matches!(self.tangential, TangentialModel::Frictionless(_))
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    #[test]
-    fn calibration_inverts() {
-        for e in [0.01, 0.1, 0.5, 0.9, 0.99] {
-            let z = damping_ratio_for_restitution(e).unwrap();
-            assert!((no_tension_collision(z).0 - e).abs() < 1e-10);
+/// The dashpot `η δ^{1/4}`-like coefficient dF/dδ̇ of the pair `g` at the
+/// overlap of `force` (from the law's force: its derivative in δ̇).
+fn reference_dashpot(
+    normal: &NormalModel,
+    tangential: &TangentialModel,
+    g: PairGeometry,
+    force: f64,
+) -> f64 {
+    struct C(PairGeometry, f64);
+    impl WithLaws for C {
+        type Out = f64;
+        fn run<N: NormalLaw, T: TangentialLaw>(self, l: Laws<N, T>) -> f64 {
+            let p = l.normal.pair(self.0);
+            let delta = l.normal.overlap_at(self.0, self.1);
+            // f(δ, v) is affine in v while positive
+            let f0 = l.normal.force(&p, delta, 0.0);
+            let dv = 1e-3;
+            (l.normal.force(&p, delta, dv) - f0) / dv
         }
-        assert!(damping_ratio_for_restitution(0.0).is_err());
-        assert!(damping_ratio_for_restitution(1.2).is_err());
-        // small damping: textbook limit e ≈ exp(-π ζ)
-        let (e, t) = no_tension_collision(1e-4);
-        assert!((e - (-std::f64::consts::PI * 1e-4f64).exp()).abs() < 1e-6);
-        assert!((t - std::f64::consts::PI).abs() < 1e-3);
     }
+    laws::dispatch(normal, tangential, C(g, force))
 }

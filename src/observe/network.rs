@@ -232,7 +232,6 @@ mod tests {
                     nl.pairs.push(Pair {
                         i: i as u32,
                         j: j as u32,
-                        damp: 0.0,
                     });
                     nl.out.push(PairForce::default());
                     nl.state.push(if closed { STICKING } else { OPEN });

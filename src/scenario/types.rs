@@ -186,28 +186,60 @@ impl Default for CellSpec {
     }
 }
 
-/// The viscoelastic contact law with optional Coulomb friction.
+/// The contact laws: a normal law and a tangential law picked by name
+/// (`crate::contact::laws`), the viscoelastic linear law with Coulomb
+/// friction by default, and their parameters.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct ContactSpec {
-    /// Normal stiffness k_n / P_w (dimensionless in 2D).
+    /// The normal law: `linear` (the default: spring-dashpot, `stiffness`)
+    /// or `hertz` (Hertz with Tsuji's damping, `young_modulus` and
+    /// `poisson_ratio`).
+    #[serde(skip_serializing_if = "is_linear")]
+    pub normal: String,
+    /// The tangential law: `coulomb` (the default: constant k_t =
+    /// `tangential_ratio` k_n) or `mindlin` (k_t = 8 G* √(R* δ), from
+    /// `young_modulus` and `poisson_ratio`), each capped by Coulomb's μ_p.
+    #[serde(skip_serializing_if = "is_coulomb")]
+    pub tangential: String,
+    /// Normal stiffness k_n / P_w (dimensionless in 2D; the linear law).
     pub stiffness: f64,
-    /// k_t / k_n.
+    /// k_t / k_n (the coulomb tangential law).
     pub tangential_ratio: f64,
     /// Coulomb coefficient μ_p; 0 selects the frictionless law (no tangential code runs).
     pub friction: f64,
     /// Normal restitution coefficient, realised exactly for every pair (the
     /// dashpot is calibrated for the no-tension cut-off).
     pub restitution: f64,
+    /// Young's modulus E of the grains in units of P_w / d̄ (the hertz and
+    /// mindlin laws).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub young_modulus: Option<f64>,
+    /// Poisson's ratio ν of the grains, in (−1, 0.5) (the hertz and
+    /// mindlin laws).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub poisson_ratio: Option<f64>,
+}
+
+fn is_linear(s: &str) -> bool {
+    s == "linear"
+}
+
+fn is_coulomb(s: &str) -> bool {
+    s == "coulomb"
 }
 
 impl Default for ContactSpec {
     fn default() -> Self {
         Self {
+            normal: "linear".into(),
+            tangential: "coulomb".into(),
             stiffness: 1.0e4,
             tangential_ratio: 0.5,
             friction: 0.4,
             restitution: 0.1,
+            young_modulus: None,
+            poisson_ratio: None,
         }
     }
 }

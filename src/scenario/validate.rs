@@ -39,6 +39,10 @@ pub struct Derived {
     pub shear_steps_estimate: u64,
     /// Largest preparation steps.
     pub prepare_steps_max: u64,
+    /// The contact model: the laws the scenario names and their constants
+    /// (derived here once; the simulation inserts it as a resource).
+    #[serde(skip)]
+    pub contact: ContactParams,
 }
 
 struct Ctx<'a> {
@@ -140,14 +144,7 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
         )?;
         c.positive(&format!("walls.pressure_steps[{i}].pressure"), st.pressure)?;
     }
-    let pw = w.pressure;
-    let params = ContactParams::new(
-        k.stiffness * pw,
-        k.tangential_ratio,
-        k.friction,
-        k.restitution,
-    )
-    .map_err(|m| c.err("contact.restitution", m))?;
+    let params = contact_model(&c, s)?;
 
     let t = &s.time;
     c.positive("time.skin", t.skin)?;
@@ -155,7 +152,10 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
     let m_mean = mass(g.diameter);
     let tc = params.contact_time(0.5 * m_mean);
     let tosc = PI * (0.5 * m_mean / params.kn).sqrt();
-    let dt_limit = params.stability_limit(0.5 * mass(d_min));
+    let dt_limit = params.stability_limit_of(crate::contact::laws::PairGeometry {
+        meff: 0.5 * mass(d_min),
+        reff: 0.25 * d_min,
+    });
     super::limits::time_scales(
         s,
         src,
@@ -401,6 +401,7 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
             gap_estimate: estimate.0,
             shear_steps_estimate: estimate.1,
             prepare_steps_max: 0,
+            contact: params,
         });
     }
     let shear_time = if w.speed != 0.0 {
@@ -423,7 +424,34 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
         gap_estimate,
         shear_steps_estimate: (shear_time / dt).ceil() as u64,
         prepare_steps_max: (r.max_prepare_time / dt_prepare).ceil() as u64,
+        contact: params,
     })
+}
+
+/// The contact model the scenario's `contact` section names, with its
+/// reference pair (two mean grains), closing speed √(P_w/ρ) and force
+/// P_w d̄; an unknown law name or a bad parameter is an error on its field.
+fn contact_model(c: &Ctx, s: &Scenario) -> Result<ContactParams, GrainsError> {
+    let g = &s.grains;
+    let m_mean = g.density * PI * g.diameter * g.diameter / 4.0;
+    let input = crate::contact::laws::LawInput {
+        spec: &s.contact,
+        pressure: s.walls.pressure,
+        diameter: g.diameter,
+        mean_pair: crate::contact::laws::PairGeometry {
+            meff: 0.5 * m_mean,
+            reff: 0.25 * g.diameter,
+        },
+        force: s.walls.pressure * g.diameter,
+    };
+    let present = |f: &str| {
+        super::locate_field(c.src, &format!("contact.{f}"))
+            .line
+            .is_some()
+    };
+    let speed = (s.walls.pressure / g.density).sqrt();
+    ContactParams::resolve(&input, speed, &present)
+        .map_err(|(field, m)| c.err(&format!("contact.{field}"), m))
 }
 
 /// The rules of a simple-shear scenario (the box estimate at φ = 0.82 and

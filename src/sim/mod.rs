@@ -1448,18 +1448,7 @@ fn initial_world(
     let s = &loaded.scenario;
     let d = &loaded.derived;
     let mut world = World::new();
-    let params = ContactParams::new(
-        s.contact.stiffness * s.walls.pressure,
-        s.contact.tangential_ratio,
-        s.contact.friction,
-        s.contact.restitution,
-    )
-    .map_err(|m| GrainsError::Invalid {
-        origin: loaded.origin.clone(),
-        field: "contact.restitution".into(),
-        position: loaded.position_of("contact.restitution"),
-        message: m,
-    })?;
+    let params: ContactParams = d.contact;
     let store = GrainStore::new(s.cell.width, grains, wall_z.unwrap_or([0.0, 0.0]));
     let wall_entities = wall_z.map(|z| spawn_walls(&mut world, z));
     for (k, g) in grains.iter().enumerate() {
@@ -1473,7 +1462,7 @@ fn initial_world(
         }
     }
     world.insert_resource(store);
-    world.insert_resource(NeighborList::new(s.time.skin, params.damp_prefactor, false));
+    world.insert_resource(NeighborList::new(s.time.skin, false));
     world.insert_resource(params);
     // a shear cell compresses first, at the compression's dt
     world.insert_resource(Clock::new(if wall_z.is_some() {
@@ -1496,7 +1485,7 @@ fn plugins_of(
     registry: &PluginRegistry,
 ) -> Result<(Vec<Box<dyn SimPlugin>>, usize), GrainsError> {
     let s = &loaded.scenario;
-    let mut plugins = plugins_for(s, walls);
+    let mut plugins = plugins_for(s, &loaded.derived.contact, walls);
     plugins.push(Box::new(crate::watchdog::WatchdogPlugin));
     if walls {
         plugins.push(Box::new(StrainPlugin));

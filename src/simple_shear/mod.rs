@@ -30,7 +30,10 @@ pub mod observe;
 
 use crate::broad_phase::{NeighborList, OPEN};
 use crate::clock::{Clock, Phase};
-use crate::contact::{ContactParams, LeImage, compute_contacts_le};
+use crate::contact::{
+    ContactModel, ContactParams, Laws, LeImage, NormalLaw, TangentialLaw, WithLaws,
+    compute_contacts_le,
+};
 use crate::error::GrainsError;
 use crate::plugin::{SimBuilder, SimPlugin};
 use crate::scenario::{Scenario, SimpleShearSpec};
@@ -184,9 +187,9 @@ pub fn loose_box(s: &Scenario, ss: &SimpleShearSpec) -> (Vec<GrainInit>, f64) {
 }
 
 /// The built-in plugins of a simple-shear scenario, in build order.
-pub fn plugins(s: &Scenario) -> Vec<Box<dyn SimPlugin>> {
+pub fn plugins(s: &Scenario, contact: &ContactParams) -> Vec<Box<dyn SimPlugin>> {
     let ss = s.simple_shear.clone().expect("a simple-shear scenario");
-    let frictional = s.contact.friction > 0.0 && s.contact.tangential_ratio > 0.0;
+    let frictional = contact.frictional();
     vec![
         Box::new(crate::integrate::IntegrationPlugin),
         Box::new(LeesEdwardsPlugin {
@@ -223,11 +226,8 @@ impl SimPlugin for LeesEdwardsPlugin {
         }
         b.add_system(StepSet::Drift, le_box_system);
         b.add_system(StepSet::Broad, le_broad_phase_system);
-        if self.frictional {
-            b.add_system(StepSet::Contacts, le_contact_system::<true>);
-        } else {
-            b.add_system(StepSet::Contacts, le_contact_system::<false>);
-        }
+        let prm = *b.world.resource::<ContactParams>();
+        crate::contact::laws::dispatch(&prm.normal, &prm.tangential, LeContacts(&mut *b));
         b.add_system(StepSet::Kick, le_stress_system);
         b.persist::<NeighborList>("neighbor_list")?;
         b.persist::<LeBox>("lees_edwards")?;
@@ -334,15 +334,27 @@ pub fn le_broad_phase_system(
     }
 }
 
+/// Insert the [`ContactModel`] of the laws and schedule their LE kernel.
+struct LeContacts<'a, 'w>(&'a mut SimBuilder<'w>);
+
+impl WithLaws for LeContacts<'_, '_> {
+    type Out = ();
+    fn run<N: NormalLaw, T: TangentialLaw>(self, laws: Laws<N, T>) {
+        self.0.world.insert_resource(ContactModel::new(laws));
+        self.0
+            .add_system(StepSet::Contacts, le_contact_system::<N, T>);
+    }
+}
+
 /// Contact forces in the Lees–Edwards box (set `Contacts`).
-pub fn le_contact_system<const FRICTION: bool>(
+pub fn le_contact_system<N: NormalLaw, T: TangentialLaw>(
     mut store: ResMut<GrainStore>,
     mut list: ResMut<NeighborList>,
-    params: Res<ContactParams>,
+    mut model: ResMut<ContactModel<N, T>>,
     clock: Res<Clock>,
     b: Res<LeBox>,
 ) {
-    compute_contacts_le::<FRICTION>(&mut store, &mut list, &params, clock.dt, b.image());
+    compute_contacts_le(&mut store, &mut list, &mut model, clock.dt, b.image());
 }
 
 /// The box stress σ = (1/LH) [Σ_contacts −f_i ⊗ d_ij + Σ_grains m v' ⊗ v']

@@ -1,0 +1,149 @@
+//! The tangential spring with Coulomb's cap: an elastic spring `k_t` whose
+//! elongation is kept per contact, rotated into the current tangent plane each
+//! step, and capped by Coulomb's `|f_t| ≤ μ_p f_n` (the spring is shortened to
+//! the cap while sliding). [`Coulomb`] has a constant `k_t`; other laws
+//! (Mindlin's) reuse [`tangential_force`] with a stiffness that depends on
+//! the overlap. [`Frictionless`] is the law without tangential force.
+
+use super::{
+    LawError, LawInput, NormalModel, PairGeometry, TangentialEntry, TangentialLaw, TangentialModel,
+};
+
+/// The name-table entry: `tangential: "coulomb"` (the default), with
+/// k_t = `tangential_ratio` × the normal law's stiffness at the reference
+/// force (k_n itself for the linear law).
+pub const ENTRY: TangentialEntry = TangentialEntry {
+    name: "coulomb",
+    fields: &["tangential_ratio"],
+    resolve,
+};
+
+fn resolve(i: &LawInput, normal: &NormalModel) -> Result<TangentialModel, LawError> {
+    let (mu, ratio) = (i.spec.friction, i.spec.tangential_ratio);
+    if !(mu > 0.0 && ratio > 0.0) {
+        return Ok(TangentialModel::Frictionless(Frictionless));
+    }
+    let kn = super::normal_stiffness(normal, i.mean_pair, i.force);
+    Ok(TangentialModel::Coulomb(Coulomb { kt: ratio * kn, mu }))
+}
+use glam::DVec2;
+
+/// A constant tangential stiffness k_t with Coulomb coefficient μ_p.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coulomb {
+    /// Tangential stiffness k_t.
+    pub kt: f64,
+    /// Coulomb coefficient μ_p.
+    pub mu: f64,
+}
+
+impl TangentialLaw for Coulomb {
+    const FRICTION: bool = true;
+    type Pair = ();
+
+    #[inline(always)]
+    fn pair(&self, _g: PairGeometry) {}
+
+    #[inline(always)]
+    fn stiffness(&self, _: &(), _delta: f64) -> f64 {
+        self.kt
+    }
+
+    #[inline(always)]
+    fn friction(&self) -> f64 {
+        self.mu
+    }
+
+    #[inline(always)]
+    fn energy_term(&self, _kt: f64, s2: f64) -> f64 {
+        s2
+    }
+
+    #[inline(always)]
+    fn energy_of_sum(&self, sum: f64) -> f64 {
+        self.kt * sum
+    }
+
+    fn stiffness_at(&self, _g: PairGeometry, _delta: f64) -> f64 {
+        self.kt
+    }
+}
+
+/// No tangential force: the frictionless law (μ_p = 0 or k_t = 0); its
+/// kernel contains no tangential code and keeps no spring history.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Frictionless;
+
+impl TangentialLaw for Frictionless {
+    const FRICTION: bool = false;
+    type Pair = ();
+
+    #[inline(always)]
+    fn pair(&self, _g: PairGeometry) {}
+
+    #[inline(always)]
+    fn stiffness(&self, _: &(), _delta: f64) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
+    fn friction(&self) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
+    fn energy_term(&self, _kt: f64, _s2: f64) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
+    fn energy_of_sum(&self, sum: f64) -> f64 {
+        sum
+    }
+
+    fn stiffness_at(&self, _g: PairGeometry, _delta: f64) -> f64 {
+        0.0
+    }
+}
+
+/// Advance the spring `s` by the tangential relative velocity `vt` over `dt`
+/// and return the tangential force on the first grain, whether the contact
+/// slides, and the energy the slip dissipated this step: the trapezoidal
+/// work of the spring force on the tangential displacement minus the change
+/// of the spring's energy, `k_t ½(s₀ + s)·v_t dt − ½ k_t (|s|² − |s₀|²)`,
+/// which is exactly zero while the contact sticks.
+#[inline(always)]
+pub fn tangential_force(
+    s: &mut DVec2,
+    n: DVec2,
+    vt: DVec2,
+    dt: f64,
+    kt: f64,
+    mu: f64,
+    fn_mag: f64,
+) -> (DVec2, bool, f64) {
+    // keep the spring in the tangent plane, preserving its length
+    let len2 = s.length_squared();
+    if len2 > 0.0 {
+        let proj = *s - s.dot(n) * n;
+        let pl2 = proj.length_squared();
+        *s = if pl2 > 0.0 {
+            proj * (len2 / pl2).sqrt()
+        } else {
+            DVec2::ZERO
+        };
+    }
+    let s0 = *s;
+    *s += vt * dt;
+    let mut ft = -kt * *s;
+    let cap = mu * fn_mag;
+    let f2 = ft.length_squared();
+    if f2 > cap * cap {
+        ft *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
+        *s = if kt > 0.0 { -ft / kt } else { DVec2::ZERO };
+        let lost = 0.5 * kt * ((s0 + *s).dot(vt) * dt - (s.length_squared() - s0.length_squared()));
+        (ft, true, lost)
+    } else {
+        (ft, false, 0.0)
+    }
+}
