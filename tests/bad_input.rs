@@ -270,6 +270,95 @@ fn negative_stiffness_is_rejected() {
 }
 
 #[test]
+fn unknown_normal_law_is_rejected_naming_the_known_ones() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    normal: \"hertzian\",
+  ),
+)
+";
+    let m = assert_invalid(src, "contact.normal", "normal: ");
+    assert!(m.contains("hertzian") && m.contains("linear, hertz"), "{m}");
+}
+
+#[test]
+fn unknown_tangential_law_is_rejected_naming_the_known_ones() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    tangential: \"coulomb_2\",
+  ),
+)
+";
+    let m = assert_invalid(src, "contact.tangential", "tangential: ");
+    assert!(m.contains("coulomb, mindlin"), "{m}");
+}
+
+#[test]
+fn hertz_without_young_modulus_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    normal: \"hertz\",
+    poisson_ratio: 0.3,
+  ),
+)
+";
+    let e = load_err(src);
+    assert_eq!(e.field(), Some("contact.young_modulus"), "{e}");
+    assert_eq!(e.exit_code(), 2);
+}
+
+#[test]
+fn poisson_ratio_out_of_range_is_rejected() {
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    normal: \"hertz\",
+    tangential: \"mindlin\",
+    young_modulus: 1e4,
+    poisson_ratio: 0.5,
+  ),
+)
+";
+    assert_invalid(src, "contact.poisson_ratio", "poisson_ratio: 0.5");
+}
+
+#[test]
+fn a_parameter_of_a_law_not_chosen_is_rejected() {
+    // the linear law would silently ignore a modulus
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    young_modulus: 1e4,
+  ),
+)
+";
+    let m = assert_invalid(src, "contact.young_modulus", "young_modulus: 1e4");
+    assert!(m.contains("hertz"), "{m}");
+    // and the hertz law a stiffness
+    let src = "\
+(
+  name: \"bad\",
+  contact: (
+    normal: \"hertz\",
+    tangential: \"mindlin\",
+    young_modulus: 1e4,
+    poisson_ratio: 0.3,
+    stiffness: 1e5,
+  ),
+)
+";
+    assert_invalid(src, "contact.stiffness", "stiffness: 1e5");
+}
+
+#[test]
 fn restitution_above_one_is_rejected() {
     let src = "\
 (
