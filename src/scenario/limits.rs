@@ -467,8 +467,10 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
                 "cell.width",
                 "simple_shear.inertial_number",
                 "contact.stiffness",
+                "contact.restitution",
                 "time.dt_over_tc",
                 "time.dt_over_tosc",
+                "walls.pressure",
             ],
         );
         return Err(err(
