@@ -8,11 +8,17 @@
 use crate::error::GrainsError;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::io::{Seek, SeekFrom, Write};
 use std::path::Path;
 
-/// A CSV file written line by line and flushed after each line, so that a
-/// killed run keeps every row it measured.
+/// A CSV file written record by record and flushed after each record, so
+/// that a killed run keeps every row it measured.
+///
+/// The records are joined by the `csv` crate (`,` between fields, `\n`
+/// after the last, quoting only a field that needs it, which no grains
+/// field does); each writer formats its own numbers, which fixes the bytes.
+/// The `#` comment line and the header are written as they are, before
+/// the crate's writer.
 ///
 /// In a checkpoint a `CsvFile` is its length in bytes: a checkpoint
 /// restores a value that is not open ([`CsvFile::saved_len`]), and the live
@@ -20,22 +26,43 @@ use std::path::Path;
 /// [`CsvFile::resume_at`], so that the rows written after the checkpoint
 /// are written again exactly once.
 pub struct CsvFile {
-    w: Option<BufWriter<File>>,
+    w: Option<csv::Writer<Counted>>,
     len: u64,
     /// The first write that failed (the run then cannot say `completed`).
     error: Option<String>,
 }
 
+/// The file under a [`CsvFile`]'s writer, counting the bytes that reach it.
+struct Counted {
+    f: File,
+    n: u64,
+}
+
+impl Write for Counted {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let k = self.f.write(buf)?;
+        self.n += k as u64;
+        Ok(k)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.f.flush()
+    }
+}
+
+fn csv_writer(f: File, n: u64) -> csv::Writer<Counted> {
+    csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Counted { f, n })
+}
+
 impl CsvFile {
     /// Create the file with a comment line (units) and a header.
     pub fn create(path: &Path, comment: &str, header: &str) -> std::io::Result<Self> {
-        let mut w = BufWriter::new(File::create(path)?);
-        writeln!(w, "{comment}")?;
-        writeln!(w, "{header}")?;
-        w.flush()?;
+        let mut f = File::create(path)?;
+        f.write_all(format!("{comment}\n{header}\n").as_bytes())?;
         let len = (comment.len() + header.len() + 2) as u64;
         Ok(Self {
-            w: Some(w),
+            w: Some(csv_writer(f, len)),
             len,
             error: None,
         })
@@ -56,20 +83,29 @@ impl CsvFile {
         let f = OpenOptions::new().write(true).open(path)?;
         let len = f.metadata()?.len();
         Ok(Self {
-            w: Some(BufWriter::new(f)),
+            w: Some(csv_writer(f, len)),
             len,
             error: None,
         })
     }
 
-    /// Append one line and flush; a failure is kept (see [`Self::error`]).
-    pub fn line(&mut self, s: &str) {
+    /// Append one record of already formatted fields and flush; a failure
+    /// is kept (see [`Self::error`]).
+    pub fn record<I, T>(&mut self, fields: I)
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
         if let Some(w) = self.w.as_mut() {
-            match writeln!(w, "{s}").and_then(|_| w.flush()) {
-                Ok(()) => self.len += s.len() as u64 + 1,
+            let r = w
+                .write_record(fields)
+                .map_err(|e| e.to_string())
+                .and_then(|_| w.flush().map_err(|e| e.to_string()));
+            match r {
+                Ok(()) => self.len = w.get_ref().n,
                 Err(e) => {
                     if self.error.is_none() {
-                        self.error = Some(e.to_string());
+                        self.error = Some(e);
                     }
                 }
             }
@@ -101,19 +137,25 @@ impl CsvFile {
     /// error when the file is shorter (it is not the file the checkpoint
     /// was written with).
     pub fn resume_at(&mut self, len: u64) -> std::io::Result<()> {
-        let Some(w) = self.w.as_mut() else {
+        let Some(w) = self.w.take() else {
             return Err(std::io::Error::other("the file is not open"));
         };
-        w.flush()?;
-        let f = w.get_mut();
-        let have = f.metadata()?.len();
-        if have < len {
-            return Err(std::io::Error::other(format!(
-                "holds {have} bytes, fewer than the {len} the checkpoint recorded"
-            )));
-        }
-        f.set_len(len)?;
-        f.seek(SeekFrom::Start(len))?;
+        let mut c = w.into_inner().map_err(|e| e.into_error())?;
+        let cut = (|| {
+            let have = c.f.metadata()?.len();
+            if have < len {
+                return Err(std::io::Error::other(format!(
+                    "holds {have} bytes, fewer than the {len} the checkpoint recorded"
+                )));
+            }
+            c.f.set_len(len)?;
+            c.f.seek(SeekFrom::Start(len))?;
+            c.n = len;
+            Ok(())
+        })();
+        let n = c.n;
+        self.w = Some(csv_writer(c.f, n));
+        cut?;
         self.len = len;
         Ok(())
     }

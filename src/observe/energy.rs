@@ -200,27 +200,27 @@ pub fn energy_system(
         let base = eb.at_shear_start.unwrap_or_default();
         let (w, r) = row.window(&base);
         if let Some(f) = eb.file.as_mut() {
-            f.line(&format!(
-                "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.6e},{:.6e},{:.10e},{:.10e},{:.10e}",
-                row.step,
-                clock.time,
-                clock.phase.name(),
-                row.w_walls,
-                row.w_body,
-                row.kinetic,
-                row.elastic,
-                row.d_normal,
-                row.d_slip,
-                r,
-                if w != 0.0 {
-                    r.abs() / w.abs()
-                } else {
-                    f64::NAN
-                },
-                row.w_plugin,
-                row.u_plugin,
-                row.d_plugin,
-            ));
+            let closure = if w != 0.0 {
+                r.abs() / w.abs()
+            } else {
+                f64::NAN
+            };
+            f.record([
+                format!("{}", row.step),
+                format!("{:.10e}", clock.time),
+                clock.phase.name().to_string(),
+                format!("{:.10e}", row.w_walls),
+                format!("{:.10e}", row.w_body),
+                format!("{:.10e}", row.kinetic),
+                format!("{:.10e}", row.elastic),
+                format!("{:.10e}", row.d_normal),
+                format!("{:.10e}", row.d_slip),
+                format!("{:.6e}", r),
+                format!("{:.6e}", closure),
+                format!("{:.10e}", row.w_plugin),
+                format!("{:.10e}", row.u_plugin),
+                format!("{:.10e}", row.d_plugin),
+            ]);
         }
         eb.rows.push(row);
     }

@@ -152,24 +152,22 @@ pub fn timeseries_system(
     row.ke_rot = er;
     row.z_mean = mean_contact_number(&store, &list);
     if let Some(f) = ts.file.as_mut() {
-        let line = format!(
-            "{},{:.10e},{},{:.8e},{:.10e},{:.8e},{:.8e},{:.8e},{:.8e},{:.6e},{:.8e},{:.8e},{:.6},{}",
-            row.step,
-            row.time,
-            clock.phase.name(),
-            row.strain,
-            row.gap,
-            row.sigma_top,
-            row.tau_top,
-            row.sigma_bottom,
-            row.tau_bottom,
-            row.pressure,
-            row.ke_trans,
-            row.ke_rot,
-            row.z_mean,
-            row.builds
-        );
-        f.line(&line);
+        f.record([
+            format!("{}", row.step),
+            format!("{:.10e}", row.time),
+            clock.phase.name().to_string(),
+            format!("{:.8e}", row.strain),
+            format!("{:.10e}", row.gap),
+            format!("{:.8e}", row.sigma_top),
+            format!("{:.8e}", row.tau_top),
+            format!("{:.8e}", row.sigma_bottom),
+            format!("{:.8e}", row.tau_bottom),
+            format!("{:.6e}", row.pressure),
+            format!("{:.8e}", row.ke_trans),
+            format!("{:.8e}", row.ke_rot),
+            format!("{:.6}", row.z_mean),
+            format!("{}", row.builds),
+        ]);
     }
     ts.rows.push(row);
 }

@@ -296,21 +296,20 @@ pub fn simple_shear_series_system(
         inertial_number: b.gamma_dot * ser.diameter * (ser.density / b.sigma_zz.max(0.0)).sqrt(),
     };
     if let Some(f) = ser.file.as_mut() {
-        f.line(&format!(
-            "{},{:.10e},{},{:.8e},{:.10e},{:.8e},{:.6},{:.8e},{:.8e},{:.8e},{:.8e},{:.8e}",
-            row.step,
-            row.time,
-            clock.phase.name(),
-            row.strain,
-            row.height,
-            row.phi,
-            row.z,
-            row.sigma_zz,
-            row.sigma_xx,
-            row.tau,
-            row.mu,
-            row.inertial_number
-        ));
+        f.record([
+            format!("{}", row.step),
+            format!("{:.10e}", row.time),
+            clock.phase.name().to_string(),
+            format!("{:.8e}", row.strain),
+            format!("{:.10e}", row.height),
+            format!("{:.8e}", row.phi),
+            format!("{:.6}", row.z),
+            format!("{:.8e}", row.sigma_zz),
+            format!("{:.8e}", row.sigma_xx),
+            format!("{:.8e}", row.tau),
+            format!("{:.8e}", row.mu),
+            format!("{:.8e}", row.inertial_number),
+        ]);
     }
     ser.rows.push(row);
     if clock.phase != Phase::Measure {
