@@ -375,6 +375,24 @@ pub fn estimate(s: &Scenario, d: &Derived) -> Estimate {
     e
 }
 
+/// The fields that set a run's step count (its strains, speeds, size and
+/// the time step), in the order they are blamed when it is too large.
+const STEP_FIELDS: &[&str] = &[
+    "run.strain",
+    "run.warmup_strain",
+    "run.steady.max_warmup_strain",
+    "run.max_prepare_time",
+    "walls.speed",
+    "grains.count",
+    "cell.width",
+    "simple_shear.inertial_number",
+    "contact.stiffness",
+    "contact.restitution",
+    "time.dt_over_tc",
+    "time.dt_over_tosc",
+    "walls.pressure",
+];
+
 /// The first of `fields` written in `src` (the one that made a derived
 /// number what it is), else the first.
 fn blame<'a>(src: &str, fields: &[&'a str]) -> &'a str {
@@ -455,24 +473,7 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
     // the step count before the series: their rows follow from it, and the
     // field to blame for too many steps is the one that asked for them
     if over(steps, l.max_steps) {
-        let f = blame(
-            src,
-            &[
-                "run.strain",
-                "run.warmup_strain",
-                "run.steady.max_warmup_strain",
-                "run.max_prepare_time",
-                "walls.speed",
-                "grains.count",
-                "cell.width",
-                "simple_shear.inertial_number",
-                "contact.stiffness",
-                "contact.restitution",
-                "time.dt_over_tc",
-                "time.dt_over_tosc",
-                "walls.pressure",
-            ],
-        );
+        let f = blame(src, STEP_FIELDS);
         return Err(err(
             f,
             format!(
@@ -509,8 +510,19 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
             .iter()
             .max_by(|a, b| a.bytes.total_cmp(&b.bytes))
             .expect("the grains are always a part");
+        // the largest part's field, else (a default) the given field that
+        // made it large: the step count for a series' rows, the bin width
+        // for a profile's blocks, else the cell's size
+        let mut fields: Vec<&str> = vec![big.field.as_str()];
+        let bin_width = big.field.replace(".blocks", ".bin_width");
+        if big.kind == Kind::Rows {
+            fields.extend_from_slice(STEP_FIELDS);
+        } else if big.field.ends_with(".blocks") {
+            fields.push(&bin_width);
+        }
+        fields.extend_from_slice(&["grains.count", "cell.width"]);
         return Err(err(
-            &big.field,
+            blame(src, &fields),
             format!(
                 "the run would need about {mib:.4e} MiB, above the limit {} MiB; the largest part is {} \
                  ({:.4e} MiB); raise the limit with `limits: (max_memory_mib: …)` if the machine has it",

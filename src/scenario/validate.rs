@@ -538,8 +538,8 @@ fn check_simple_shear(
         ));
     }
     if !s.observables.is_empty() {
-        return Err(c.err(
-            "observables",
+        return Err(c.err_among(
+            &["observables", "simple_shear"],
             "must be empty in simple shear (set `observables: []`): the built-in observables assume walls; the box writes simple_shear.csv, simple_shear_profile.csv and simple_shear.json itself",
         ));
     }
