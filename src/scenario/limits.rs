@@ -450,7 +450,8 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
     let (parts, steps) = parts(s, d);
     // above the limit, or not a number
     let over = |count: f64, limit: u64| count.is_nan() || count > limit as f64;
-    for p in parts.iter().filter(|p| p.kind != Kind::Rows) {
+    // each part against its limit (Err: the refusal)
+    let part_ok = |p: &Part| -> Result<(), GrainsError> {
         let (limit, name) = match p.kind {
             Kind::Cells => (l.max_cells, "max_cells"),
             Kind::Rows => (l.max_samples, "max_samples"),
@@ -469,6 +470,10 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
                 ),
             ));
         }
+        Ok(())
+    };
+    for p in parts.iter().filter(|p| p.kind != Kind::Rows) {
+        part_ok(p)?;
     }
     // the step count before the series: their rows follow from it, and the
     // field to blame for too many steps is the one that asked for them
@@ -484,24 +489,7 @@ pub fn check(s: &Scenario, d: &Derived, src: &str, origin: &str) -> Result<(), G
         ));
     }
     for p in parts.iter().filter(|p| p.kind == Kind::Rows) {
-        let (limit, name) = match p.kind {
-            Kind::Cells => (l.max_cells, "max_cells"),
-            Kind::Rows => (l.max_samples, "max_samples"),
-            Kind::Grains => (l.max_grains, "max_grains"),
-            // the lattice has fewer sites than grains plus a row
-            Kind::Sites => (l.max_grains.saturating_mul(4), "max_grains"),
-            Kind::Bins => (l.max_bins, "max_bins"),
-        };
-        if over(p.count, limit) {
-            return Err(err(
-                &p.field,
-                format!(
-                    "asks for {} ({:.4e}), above the limit {limit}; raise it with \
-                     `limits: ({name}: …)` if you mean it",
-                    p.what, p.count
-                ),
-            ));
-        }
+        part_ok(p)?;
     }
     let total: f64 = parts.iter().map(|p| p.bytes).sum();
     let mib = total / (1024.0 * 1024.0);
