@@ -71,23 +71,26 @@ fn assert_both_walls_hold(m: &grains::sim::Meta, what: &str) {
 
 #[test]
 fn default_cell_keeps_both_walls_loaded() {
-    // the built-in default (2000 grains, buffers f̂_z = 0.25) on a fixed,
-    // shortened protocol: the packing left the fixed bottom wall right
-    // after compression, so the first strain units are where it failed
-    let mut s = scenario("default.ron");
-    s.run.steady = None;
-    s.run.warmup_strain = 0.2;
-    s.run.strain = 0.3;
-    s.observables.clear();
-    let m = run(&s);
-    assert_eq!(m.status, "completed");
-    let w = m.walls.unwrap().warmup.unwrap();
-    assert!(
-        w.bottom.unloaded_fraction < 0.01,
-        "warm-up: bottom unloaded {}",
-        w.bottom.unloaded_fraction
-    );
-    assert_both_walls_hold(&m, "default");
+    // the built-in default (600 grains) and the paper-size cell it reduces
+    // (2000 grains; the default until 2026-12-22), buffers f̂_z = 0.25, on
+    // a fixed, shortened protocol: the packing left the fixed bottom wall
+    // right after compression, so the first strain units are where it failed
+    for file in ["default.ron", "paper_cell.ron"] {
+        let mut s = scenario(file);
+        s.run.steady = None;
+        s.run.warmup_strain = 0.2;
+        s.run.strain = 0.3;
+        s.observables.clear();
+        let m = run(&s);
+        assert_eq!(m.status, "completed", "{file}");
+        let w = m.walls.unwrap().warmup.unwrap();
+        assert!(
+            w.bottom.unloaded_fraction < 0.01,
+            "{file} warm-up: bottom unloaded {}",
+            w.bottom.unloaded_fraction
+        );
+        assert_both_walls_hold(&m, file);
+    }
 }
 
 /// A figure cell at the size of its `--quick` plan (the cells the figure

@@ -3,6 +3,10 @@
 //! in series k (one wall speed, i.e. one γ̇_b: linearity, γ̇_m/γ̇_b
 //! independent of γ̇_b), `b: k` in panel (b) in series k (one cell height,
 //! i.e. one H_b: collapse of γ̇_m/γ̇_B, γ̇_B = γ̇_b e^{−H_b/ℓ(Y_b)}).
+//! Panel (a)'s series hold Y_b (the point set adjusts the buffers per
+//! speed); runs tagged `v: k` are speeds at one fixed buffer amplitude,
+//! where Y_b moves with V: their spread and every series' mean Y_b are
+//! numbers of the figure, not drawn.
 //!
 //! Theory (solid lines, no adjustable parameter): the supplement's step
 //! solution with the series' mean Y_b, H_b, H_m — (a) sign(Y_m)/ratio,
@@ -56,6 +60,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             "ratio_m_b",
             "ratio_m_b_theory",
             "ratio_m_B",
+            "series_v",
         ];
         let (pa, pb, curves, curve_names) = series_panels(&mr, runs, &chi);
         linearity(&mr, runs, &chi, &mut numbers);
@@ -89,7 +94,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
 
 /// The table of the runs: one column per header entry of `fig3.csv`.
 fn run_columns(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal) -> Vec<Vec<f64>> {
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 13];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 14];
     for (k, m) in mr {
         let r = &runs[*k];
         let ell_b = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
@@ -109,6 +114,7 @@ fn run_columns(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal) -> Ve
             m.gammadot_m.v / gb,
             m.predicted_ratio(),
             m.gammadot_m.v / big_b,
+            r.def.tags.get("v").copied().unwrap_or(f64::NAN),
         ]
         .into_iter()
         .enumerate()
@@ -247,6 +253,41 @@ fn linearity(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal, numbers
         "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
     );
     numbers.put("linearity_amplitudes", shared as f64, 0.0, "");
+    // the bulk stress ratio each series of speeds holds: the linearity test
+    // compares like with like only when Y_b is the same in every series
+    for tag in ["a", "v"] {
+        let yb = series_mean_y_b(mr, runs, tag);
+        for (g, y) in &yb {
+            numbers.put(
+                &format!("{tag}{g}_Y_b"),
+                *y,
+                0.0,
+                "series mean of Y_b over its runs",
+            );
+        }
+        if yb.len() >= 2 {
+            let (lo, hi) = yb
+                .values()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| {
+                    (lo.min(y), hi.max(y))
+                });
+            numbers.put(
+                &format!("linearity_{tag}_Y_b_range"),
+                hi - lo,
+                0.0,
+                "max - min over the series of their mean Y_b",
+            );
+        }
+    }
+    let (fixed, _) = spread_of("v", &|m| m.a.gammadot_b);
+    if fixed.is_finite() {
+        numbers.put(
+            "linearity_fixed_forcing_spread",
+            fixed,
+            0.0,
+            "the same spread over the speeds of series v (buffer amplitude fixed, so Y_b changes with V)",
+        );
+    }
     let (raw, shared_b) = spread_of("b", &|m| m.a.gammadot_b);
     let (collapsed, _) = spread_of("b", &|m| {
         let l = chi.relaxation_length(m.y_b.v).unwrap_or(f64::NAN);
@@ -265,6 +306,24 @@ fn linearity(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal, numbers
         "the same of |gammadot_m/gammadot_B|, gammadot_B = gammadot_b exp(-H_b/ell(Y_b))",
     );
     numbers.put("collapse_amplitudes", shared_b as f64, 0.0, "");
+}
+
+/// The mean Y_b of each series of panel `tag` (over its runs where Y_b is
+/// finite), by series number.
+fn series_mean_y_b(mr: &[(usize, MrRun)], runs: &[PlannedRun], tag: &str) -> BTreeMap<i64, f64> {
+    let mut sums: BTreeMap<i64, (f64, usize)> = BTreeMap::new();
+    for (k, m) in mr {
+        if let Some(g) = runs[*k].def.tags.get(tag) {
+            if m.y_b.v.is_finite() {
+                let e = sums.entry(*g as i64).or_insert((0.0, 0));
+                e.0 += m.y_b.v;
+                e.1 += 1;
+            }
+        }
+    }
+    sums.into_iter()
+        .map(|(g, (s, n))| (g, s / n as f64))
+        .collect()
 }
 
 /// The spread max/min, over series, of the geometric mean of each series'
