@@ -46,6 +46,9 @@ pub fn plugins_for(s: &Scenario, contact: &ContactParams, walls: bool) -> Vec<Bo
     if has(|p| matches!(p, Profile::Linear { .. })) {
         v.push(Box::new(ZonePlugin::<LinearZone>::default()));
     }
+    if !s.bodies.is_empty() {
+        v.push(Box::new(crate::bodies::BodiesPlugin { energy }));
+    }
     if walls {
         v.push(Box::new(WallsPlugin));
         v.push(Box::new(ServoPlugin));

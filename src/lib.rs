@@ -11,6 +11,7 @@
 
 pub mod animate;
 pub mod bench;
+pub mod bodies;
 pub mod broad_phase;
 pub mod cache;
 pub mod checkpoint;

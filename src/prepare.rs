@@ -66,14 +66,40 @@ pub fn shear_cell(s: &Scenario) -> Packing {
     };
     let ncol = (width / a).round() as usize;
     let h = a * 3f64.sqrt() / 2.0;
-    let nrow = g.count.div_ceil(ncol);
-    let mut sites: Vec<usize> = (0..nrow * ncol).collect();
+    let z0 = 0.5 * d_max + 0.5 * a;
+    let site_pos = |site: usize| {
+        let (r, c) = (site / ncol, site % ncol);
+        let shift = if r % 2 == 1 { 0.5 * a } else { 0.0 };
+        DVec2::new((c as f64 + 0.5) * a + shift, z0 + r as f64 * h)
+    };
+    let top_of = |nrow: usize| z0 + (nrow - 1) as f64 * h + 0.5 * a + 0.5 * d_max;
+    let mut nrow = g.count.div_ceil(ncol);
+    let mut sites: Vec<usize> = if s.bodies.is_empty() {
+        (0..nrow * ncol).collect()
+    } else {
+        // the lattice sites a body covers (a grain of the site reaches a/2
+        // from it, a tenth of a diameter kept clear) are left empty, and
+        // rows added until the grains fit
+        loop {
+            let placed = crate::bodies::placements(s, Some([0.0, top_of(nrow)]));
+            let free: Vec<usize> = (0..nrow * ncol)
+                .filter(|&k| {
+                    !placed
+                        .iter()
+                        .any(|b| b.overlaps(site_pos(k), 0.5 * a + 0.1 * g.diameter, width))
+                })
+                .collect();
+            if free.len() >= g.count {
+                break free;
+            }
+            nrow += 1;
+        }
+    };
     // Fisher–Yates with the run's generator
     for k in (1..sites.len()).rev() {
         let j = rng.random_range(0..=k);
         sites.swap(k, j);
     }
-    let z0 = 0.5 * d_max + 0.5 * a;
     for &site in &sites[..g.count] {
         let (r, c) = (site / ncol, site % ncol);
         let d = diameter(&mut rng);
@@ -92,7 +118,7 @@ pub fn shear_cell(s: &Scenario) -> Packing {
             body: FREE,
         });
     }
-    let z_top = z0 + (nrow - 1) as f64 * h + 0.5 * a + 0.5 * d_max;
+    let z_top = top_of(nrow);
     wall_row(&mut rng, TOP, z_top, &mut grains);
     Packing {
         grains,

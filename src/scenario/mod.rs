@@ -4,12 +4,14 @@
 //! Units are dimensionless: the mean grain diameter `d`, the grain density `ρ`
 //! and the imposed wall pressure `P_w` are 1, so the time unit is `d √(ρ/P)`.
 
+pub(crate) mod bodies;
 pub mod fields;
 mod limits;
 mod locate;
 mod types;
 mod validate;
 
+pub use bodies::{BodySpec, MotionSpec, PartSpec, ShapeSpec};
 pub use fields::{ron_value, set_fields};
 pub use limits::{Estimate, GRID_CELL_CAP, LimitsSpec, estimate, loose_height};
 pub use locate::locate_field;

@@ -30,6 +30,10 @@ pub struct Scenario {
     pub observables: Vec<Observable>,
     /// Extra plugins by name, each with its own parameters.
     pub plugins: Vec<PluginSpec>,
+    /// Rigid bodies of any shape (see `crate::bodies`); left out of the
+    /// resolved scenario when there is none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<super::BodySpec>,
     /// Limits that stop a run that has gone unphysical.
     pub watchdog: WatchdogSpec,
     /// Homogeneous simple shear without walls instead of the shear cell:
@@ -124,6 +128,7 @@ impl Default for Scenario {
                 Observable::EnergyBudget(EnergyBudgetSpec::default()),
             ],
             plugins: Vec::new(),
+            bodies: Vec::new(),
             watchdog: WatchdogSpec::default(),
             simple_shear: None,
             limits: super::LimitsSpec::default(),

@@ -316,6 +316,17 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
     for (i, f) in s.forcing.iter().enumerate() {
         check_forcing(&c, i, f, half, d_max)?;
     }
+    super::bodies::check_bodies(
+        &super::bodies::BodyCheck {
+            s,
+            half_gap: half,
+            d_min,
+            d_max,
+            dt,
+            contact: params,
+        },
+        &|field, m| c.err(field, m),
+    )?;
     for (i, o) in s.observables.iter().enumerate() {
         match o {
             Observable::TimeSeries(ts) => {
