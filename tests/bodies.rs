@@ -606,3 +606,54 @@ fn bad_body_declarations_get_positioned_errors() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// The reference run of [`a_scene_without_bodies_is_bit_identical`]: a
+/// small buffered cell (300 grains, 16 d wide), compressed and sheared
+/// for 4000 steps with every core observable.
+const NO_BODIES: &str = r#"(
+    name: "no_bodies_reference",
+    seed: 7,
+    grains: (count: 300, polydispersity: 0.2),
+    cell: (width: 16.0),
+    walls: (speed: 0.5),
+    run: (max_prepare_time: 2.0, warmup_strain: 0.02, steady: None, strain: 1.0),
+    forcing: [BufferLayers(amplitude: 0.15, thickness: 4.0, sigma: 1.0)],
+    observables: [
+        TimeSeries(every: 100),
+        EnergyBudget(every: 100),
+        Profiles(every: 100, bin_width: 1.0),
+        Snapshots(every: 2000, formats: [Vtk]),
+    ],
+)"#;
+
+/// FNV-1a, 64 bits.
+fn fnv(b: &[u8]) -> u64 {
+    b.iter().fold(0xcbf29ce484222325, |h, &x| {
+        (h ^ x as u64).wrapping_mul(0x100000001b3)
+    })
+}
+
+/// A scene without bodies runs exactly as before bodies existed: the
+/// files of [`NO_BODIES`] stopped at step 4000 hash to what grains wrote
+/// at commit fa1ddb4 (`grains run FILE --max-steps 4000 --no-cache
+/// --threads 1`, FILE holding that text): the series, the profiles and the
+/// frame of step 4000, whose VTK arrays hold every bit of every position
+/// and velocity. No body plugin is scheduled.
+#[test]
+fn a_scene_without_bodies_is_bit_identical() {
+    let l = LoadedScenario::from_str(NO_BODIES, "no_bodies_reference.ron").unwrap();
+    let d = fresh_dir("no-bodies");
+    let mut sim = Simulation::new(&l, &opts(&d, 1)).unwrap();
+    assert!(!sim.plugins.iter().any(|p| p == "bodies"));
+    assert!(!sim.systems.iter().any(|s| s.system.contains("body")));
+    sim.run_to_step(Some(&d), 4000).unwrap();
+    for (f, h) in [
+        ("timeseries.csv", 0xa99c5a5f1f80ab5u64),
+        ("energy.csv", 0xeaf62f9d084a70bd),
+        ("profiles.csv", 0x837a71e042a92401),
+        ("snapshots/grains_0000004000.vtu", 0x4db1ca20f98f7596),
+    ] {
+        let got = fnv(&std::fs::read(d.join(f)).unwrap());
+        assert_eq!(got, h, "{f}: {got:#x} against the reference {h:#x}");
+    }
+}
