@@ -10,7 +10,8 @@ use common::*;
 use glam::DVec2;
 use grains::bodies::{BodyState, states};
 use grains::contact::ContactParams;
-use grains::contact::laws::PairGeometry;
+use grains::contact::NormalLaw;
+use grains::contact::laws::{NormalModel, PairGeometry};
 use grains::{GrainsError, LoadedScenario, SimOptions, Simulation};
 use std::f64::consts::PI;
 
@@ -44,19 +45,22 @@ fn flat_edge(contact: &str, v: DVec2) -> (f64, f64, f64, f64, f64, f64) {
     let prm = *sim.world.resource::<ContactParams>();
     let m = g[0].mass;
     let r = 0.5;
-    let damp = prm.damp_prefactor * m.sqrt();
     let dt = sim.clock().dt;
-    // overlap and the no-tension force k δ + c δ̇ from the synchronised state
+    // the law's force before the no-tension cut, whose zero ends the contact
+    let raw = |delta: f64, ddelta: f64| match prm.normal {
+        NormalModel::Linear(l) => l.kn * delta + l.damp_prefactor * m.sqrt() * ddelta,
+        NormalModel::Hertz(h) => {
+            let p = h.pair(PairGeometry { meff: m, reff: r });
+            let d = delta.max(0.0);
+            p.k * d * d.sqrt() + p.eta * d.sqrt().sqrt() * ddelta
+        }
+    };
+    // overlap and the uncut force from the synchronised state
     let state = |sim: &Simulation| {
         let st = sim.store();
         let delta = r - (st.pos[0].y - 1.0);
         let ddelta = -st.vel[0].y;
-        (
-            delta,
-            prm.kn * delta + damp * ddelta,
-            st.vel[0],
-            st.omega[0],
-        )
+        (delta, raw(delta, ddelta), st.vel[0], st.omega[0])
     };
     let (mut t_start, mut t_end) = (None, None);
     let mut prev = state(&sim);
@@ -86,21 +90,28 @@ fn flat_edge(contact: &str, v: DVec2) -> (f64, f64, f64, f64, f64, f64) {
     )
 }
 
-/// Normal incidence on a polygon's flat edge: the realised restitution and
-/// the contact time are the law's against a wall of infinite mass. At
+/// Normal incidence on a polygon's flat edge, for the linear and the
+/// Hertz–Mindlin laws: the realised restitution and the contact time are
+/// the law's against a wall of infinite mass (Hertz's at the impact
+/// speed, with the grain's radius on the flat side). At
 /// dt = t_c/200 the disk–disk collisions of `tests/collisions.rs` are
 /// within 1 % (the velocity-Verlet error at this step), and so must these
 /// (the same integrator and law, the mass of the grain alone).
 #[test]
 fn disk_on_a_flat_edge_has_the_law_restitution_and_contact_time() {
-    for e in [0.1, 0.5, 0.9] {
-        let (er, dur, _, _, tc, _) = flat_edge(
-            &format!("friction: 0.0, restitution: {e}"),
-            DVec2::new(0.0, -0.5),
-        );
-        eprintln!("e = {e}: measured {er:.5}, contact {dur:.5e} vs t_c {tc:.5e}");
-        assert!((er - e).abs() < 0.01 * e, "e = {e}: measured {er}");
-        assert!((dur - tc).abs() < 0.01 * tc, "e = {e}: {dur} vs {tc}");
+    for law in [
+        "",
+        "normal: \"hertz\", tangential: \"mindlin\", young_modulus: 1e4, poisson_ratio: 0.3,",
+    ] {
+        for e in [0.1, 0.5, 0.9] {
+            let (er, dur, _, _, tc, _) = flat_edge(
+                &format!("{law} friction: 0.0, restitution: {e}"),
+                DVec2::new(0.0, -0.5),
+            );
+            eprintln!("{law} e = {e}: measured {er:.5}, contact {dur:.5e} vs t_c {tc:.5e}");
+            assert!((er - e).abs() < 0.01 * e, "e = {e}: measured {er}");
+            assert!((dur - tc).abs() < 0.01 * tc, "e = {e}: {dur} vs {tc}");
+        }
     }
 }
 
@@ -413,7 +424,7 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
 }
 
 /// The rod cell: the energy budget closes to < 1e-3 since shearing began
-/// (measured 1e-5 … 1e-4, as without the rod), the rod is touched by the
+/// (measured 1.5e-4), the rod is touched by the
 /// grains, and a run stopped mid-way on two threads and resumed on one
 /// writes the same files, bit for bit, as the uninterrupted one-thread run
 /// (the bodies' state and candidate lists with their springs are in the
@@ -656,4 +667,101 @@ fn a_scene_without_bodies_is_bit_identical() {
         let got = fnv(&std::fs::read(d.join(f)).unwrap());
         assert_eq!(got, h, "{f}: {got:#x} against the reference {h:#x}");
     }
+}
+
+/// A ball on a tether (spring k, dashpot c) to an anchor moving at v_a,
+/// no grain near: its stretch is the damped oscillator's,
+/// `s(t) = (v₀ − v_a)/ω_d e^{−γt} sin ω_d t` with γ = c/2M and
+/// ω_d² = k/M − γ² (velocity Verlet's phase error at ω dt ≈ 1e-3 is
+/// ~1e-7 per period; bound 1e-4 of the amplitude), and the budget closes:
+/// the tether's work on the ball is its kinetic energy gained (closure
+/// below 1e-3, measured 1.4e-8).
+#[test]
+fn a_tethered_ball_is_a_damped_oscillator_and_closes_its_budget() {
+    let (k, c, va, v0) = (10.0, 1.0, 0.1, 0.3);
+    let l = LoadedScenario::from_str(
+        &format!(
+            "(cell: (width: 40.0), observables: [EnergyBudget(every: 100)], \
+             bodies: [(shape: Ball(radius: 1.0), position: (20.0, 0.0), velocity: ({v0}, 0.0), \
+             motion: Tethered(stiffness: {k}, damping: {c}, anchor_velocity: ({va}, 0.0)))])"
+        ),
+        "tether",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = sim_of(&l, &[disk(DVec2::new(5.0, -15.0), DVec2::ZERO, 1.0)]);
+    let mm = PI;
+    let gamma = c / (2.0 * mm);
+    let wd = (k / mm - gamma * gamma).sqrt();
+    let amp = (v0 - va) / wd;
+    let dt = sim.clock().dt;
+    let mut worst: f64 = 0.0;
+    for n in 1..=12 {
+        sim.steps(1000);
+        let t = (n * 1000) as f64 * dt;
+        let s = body(&mut sim, 0).pos.x - 20.0 - va * t;
+        let expected = amp * (-gamma * t).exp() * (wd * t).sin();
+        worst = worst.max((s - expected).abs());
+    }
+    let eb = sim
+        .world
+        .resource::<grains::observe::energy::EnergyBudget>();
+    let (first, last) = (eb.rows[0], *eb.rows.last().unwrap());
+    let closure = last.closure(&first);
+    eprintln!(
+        "tether: worst |s − s_exact| = {worst:.3e} of amplitude {amp:.4}; W = {:.4e}, closure {closure:.3e}",
+        last.w_plugin - first.w_plugin
+    );
+    assert!(worst < 1e-4 * amp, "{worst}");
+    assert!(closure < 1e-3, "{closure}");
+}
+
+/// A cuboid at an imposed velocity ploughs through grains at rest,
+/// frictional: the grains are pushed (their kinetic energy grows), the
+/// plough keeps its velocity, and the work the constraint does to hold it
+/// balances the grains' kinetic energy, the springs' and the dissipation
+/// (closure below 1e-3; measured 2.5e-7, the integration error).
+#[test]
+fn an_imposed_plough_does_the_work_the_budget_books() {
+    let l = LoadedScenario::from_str(
+        "(cell: (width: 40.0), contact: (friction: 0.4, restitution: 0.3), \
+         observables: [EnergyBudget(every: 100)], \
+         bodies: [(shape: Cuboid(half_extents: (1.0, 1.5)), position: (8.0, 0.0), \
+         motion: Imposed(velocity: (1.0, 0.0), angular_velocity: 0.2))])",
+        "plough",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut g = Vec::new();
+    for a in 0..8 {
+        for c in 0..6 {
+            g.push(disk(
+                DVec2::new(11.0 + 1.05 * a as f64, -2.6 + 1.05 * c as f64),
+                DVec2::ZERO,
+                1.0,
+            ));
+        }
+    }
+    let mut sim = sim_of(&l, &g);
+    let mut max_touch = 0;
+    for _ in 0..50 {
+        sim.steps(100);
+        max_touch = max_touch.max(
+            sim.world
+                .resource::<grains::bodies::BodyContacts>()
+                .touching(),
+        );
+    }
+    let b = body(&mut sim, 0);
+    let eb = sim
+        .world
+        .resource::<grains::observe::energy::EnergyBudget>();
+    let (first, last) = (eb.rows[0], *eb.rows.last().unwrap());
+    let closure = last.closure(&first);
+    let w = last.w_plugin - first.w_plugin;
+    eprintln!(
+        "plough: at most {max_touch} contacts, W = {w:.4e}, grains' KE {:.4e}, closure {closure:.3e}",
+        last.kinetic
+    );
+    assert_eq!(b.vel, DVec2::new(1.0, 0.0));
+    assert!(max_touch >= 2 && last.kinetic > 0.01 && w > 0.0);
+    assert!(closure < 1e-3, "{closure}");
 }
