@@ -388,7 +388,8 @@ fn momentum_and_energy_are_conserved_in_a_box_with_a_free_body() {
 }
 
 /// A small walled cell (400 grains, 16 d wide, buffer layers) with a free
-/// capsule rod 5 d long at its centre, compressed and sheared a little.
+/// capsule rod 5 d long at its centre and a fixed ball on the bottom wall,
+/// compressed and sheared a little.
 const ROD_CELL: &str = r#"(
     name: "rod_cell",
     seed: 5,
@@ -397,7 +398,10 @@ const ROD_CELL: &str = r#"(
     walls: (speed: 0.5),
     run: (max_prepare_time: 8.0, warmup_strain: 0.02, steady: None, strain: 0.06, checkpoint_every: 100000),
     forcing: [BufferLayers(amplitude: 0.15, thickness: 5.0, sigma: 1.0)],
-    bodies: [(name: "rod", shape: Capsule(length: 5.0, radius: 0.5), position: (8.0, 0.0), angle: 0.2)],
+    bodies: [
+        (name: "rod", shape: Capsule(length: 5.0, radius: 0.5), position: (8.0, 0.0), angle: 0.2),
+        (name: "bump", shape: Ball(radius: 1.0), position: (2.0, 2.0), anchor: BottomWall, motion: Fixed),
+    ],
     observables: [TimeSeries(every: 100), EnergyBudget(every: 100)],
 )"#;
 
@@ -423,8 +427,9 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
-/// The rod cell: the energy budget closes to < 1e-3 since shearing began
-/// (measured 1.5e-4), the rod is touched by the
+/// The rod cell: the fixed ball keeps its place above the bottom wall as
+/// the servo moves the wall, the energy budget closes to < 1e-3 since shearing began
+/// (measured 7.6e-5), the rod is touched by the
 /// grains, and a run stopped mid-way on two threads and resumed on one
 /// writes the same files, bit for bit, as the uninterrupted one-thread run
 /// (the bodies' state and candidate lists with their springs are in the
@@ -450,6 +455,12 @@ fn a_cell_with_a_free_rod_closes_its_energy_and_resumes_bit_identically() {
     );
     assert!(closure < 1e-3, "closure {closure}");
     assert!(touched > 10, "the grains touch the rod");
+    // the fixed bump follows the bottom wall's z, which the servo moved
+    let bump = body(&mut full, 1);
+    let (bottom, _) = full.walls().unwrap();
+    eprintln!("bump at {:?}, bottom wall at z = {}", bump.pos, bottom.z);
+    assert!(bottom.z > 1.0, "the bottom wall moved in: {}", bottom.z);
+    assert!((bump.pos.y - bottom.z - 2.0).abs() < 1e-9 && bump.pos.x == 2.0);
     let db = fresh_dir("pieces");
     let at = m.steps / 2 + 7;
     let mut sim = Simulation::new(&l, &opts(&db, 2)).unwrap();

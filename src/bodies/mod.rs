@@ -17,8 +17,8 @@
 //! Energy: with the energy budget, the bodies report through
 //! [`crate::observe::energy::PluginEnergy`]: `work` is the work done on the
 //! bodies by everything but the grains (the constant load, the tether, the
-//! constraint holding a fixed or imposed body), `potential` the bodies'
-//! kinetic energy plus the grain–body springs' stored energy, and
+//! constraint holding a fixed or imposed body), `potential` the free
+//! bodies' kinetic energy plus the grain–body springs' stored energy, and
 //! `dissipation` what the grain–body contacts dissipated (the trapezoidal
 //! work of their forces on grains and bodies less the change of their
 //! stored energy), so `energy.csv`'s `w_plugin`, `u_plugin` and `d_plugin`
@@ -63,6 +63,9 @@ pub struct Body {
     pub inv_inertia: f64,
     /// How it moves.
     pub motion: Motion,
+    /// What a fixed or imposed body's z follows (the walls' servo moves
+    /// them; a free body ignores it).
+    pub anchor: Anchor,
     /// Largest distance of the shape from the centre of mass.
     pub reach: f64,
     /// Its colliders' range in [`BodyContacts::colliders`].
@@ -98,6 +101,9 @@ pub struct BodyState {
     pub external_torque: f64,
     /// Tethered: the centre of mass less the anchor point.
     pub tether_stretch: DVec2,
+    /// z of the body's anchor (the cell centre or a wall's centre line) at
+    /// the last step: a fixed or imposed body moves with it in z.
+    pub anchor_z: f64,
     /// Position when the candidate grains were last listed.
     pub pos_ref: DVec2,
     /// Angle when the candidate grains were last listed.
@@ -114,6 +120,8 @@ pub struct Placement {
     pub pos: DVec2,
     /// Angle.
     pub angle: f64,
+    /// z of its anchor.
+    pub anchor_z: f64,
 }
 
 impl Placement {
@@ -148,6 +156,7 @@ pub fn placements(s: &Scenario, wall_z: Option<[f64; 2]>) -> Vec<Placement> {
                 shape: shape.shifted(com),
                 pos,
                 angle: b.angle,
+                anchor_z: z0,
             })
         })
         .collect()
@@ -188,6 +197,7 @@ pub fn spawn_bodies(world: &mut World, s: &Scenario, wall_z: Option<[f64; 2]>) -
                 inertia,
                 inv_inertia: 1.0 / inertia,
                 motion,
+                anchor: b.anchor,
                 reach,
                 colliders: first..contacts.colliders.len(),
             },
@@ -200,6 +210,7 @@ pub fn spawn_bodies(world: &mut World, s: &Scenario, wall_z: Option<[f64; 2]>) -
                 omega_pred: omega,
                 pos_ref: p.pos,
                 angle_ref: p.angle,
+                anchor_z: p.anchor_z,
                 ..Default::default()
             },
         ));

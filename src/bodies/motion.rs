@@ -102,34 +102,59 @@ impl Motion {
 
 /// Open the step for every body (set `Drift`, after the grains' drift):
 /// half kick, drift and prediction of the dynamic bodies, the kinematics of
-/// the others; flags the candidate lists for a rebuild when a body has
+/// the others (which also follow their anchor's z: a wall's, as the servo
+/// moves it, or the cell centre's); flags the candidate lists for a rebuild when a body has
 /// moved more than half the skin (less the list's range) since they were
 /// made.
+#[allow(clippy::too_many_arguments)]
 pub fn body_drift_system(
     store: Res<GrainStore>,
     list: Res<crate::broad_phase::NeighborList>,
     clock: Res<Clock>,
     mut contacts: ResMut<BodyContacts>,
     mut bodies: Query<(&Body, &mut BodyState)>,
+    walls: Query<&crate::walls::WallBody>,
 ) {
     let dt = clock.dt;
     let h = 0.5 * dt;
     let w = store.width;
     let limit = 0.5 * (list.skin - list.range);
+    // the walls have moved already (the grains' drift runs first)
+    let mut wz = [(false, 0.0); 2];
+    let mut nw = 0;
+    for wall in &walls {
+        if nw < 2 {
+            wz[nw] = (wall.bottom, wall.z);
+            nw += 1;
+        }
+    }
     let mut dirty = false;
     for (b, mut s) in &mut bodies {
         let s = &mut *s;
+        // a kinematic body moves with its anchor in z
+        let follow = |s: &mut BodyState| {
+            let az = crate::forcing::anchor_z(&wz[..nw], b.anchor);
+            let dz = az - s.anchor_z;
+            s.anchor_z = az;
+            DVec2::new(0.0, dz / dt)
+        };
         match b.motion {
-            Motion::Fixed => {}
+            Motion::Fixed => {
+                let v = follow(s);
+                s.vel = v;
+                s.vel_pred = v;
+                s.pos += v * dt;
+            }
             Motion::Imposed {
                 velocity,
                 angular_velocity,
             } => {
-                s.vel = velocity;
+                let v = velocity + follow(s);
+                s.vel = v;
                 s.omega = angular_velocity;
-                s.vel_pred = velocity;
+                s.vel_pred = v;
                 s.omega_pred = angular_velocity;
-                s.pos += velocity * dt;
+                s.pos += v * dt;
                 s.angle += angular_velocity * dt;
             }
             _ => {
@@ -169,7 +194,9 @@ pub fn body_drift_system(
 
 /// Close the step for every dynamic body (set `Kick`, after the grains'
 /// kick): the second half kick. With the energy budget, reports the
-/// bodies' kinetic energy and the grain–body springs' stored energy.
+/// dynamic bodies' kinetic energy and the grain–body springs' stored
+/// energy (a fixed or imposed body's motion is the constraint's: the work
+/// that holds it is booked instead).
 pub fn body_kick_system(
     clock: Res<Clock>,
     contacts: Res<BodyContacts>,
@@ -179,12 +206,14 @@ pub fn body_kick_system(
     let h = 0.5 * clock.dt;
     let mut kinetic = 0.0;
     for (b, mut s) in &mut bodies {
+        // a kinematic body's motion is the constraint's, which books the
+        // work it does (as the walls' glued grains, it has no kinetic term)
         if b.motion.dynamic() {
             let (f, t) = (s.force, s.torque);
             s.vel += f * b.inv_mass * h;
             s.omega += t * b.inv_inertia * h;
+            kinetic += 0.5 * b.mass * s.vel.length_squared() + 0.5 * b.inertia * s.omega * s.omega;
         }
-        kinetic += 0.5 * b.mass * s.vel.length_squared() + 0.5 * b.inertia * s.omega * s.omega;
     }
     if contacts.energy
         && let Some(mut e) = energy

@@ -29,8 +29,9 @@ pub struct BodySpec {
     /// the period), z from the anchor, in d.
     #[serde(default)]
     pub position: (f64, f64),
-    /// What the z of `position` is measured from (in the loose start: the
-    /// body moves with the packing from there unless it is fixed).
+    /// What the z of `position` is measured from (in the loose start: a
+    /// free body moves with the packing from there, a fixed or imposed one
+    /// follows the anchor's z).
     #[serde(default = "centre")]
     pub anchor: Anchor,
     /// Initial orientation: the angle of the body's x axis from the cell's
@@ -120,10 +121,13 @@ pub enum MotionSpec {
     /// Integrated with velocity Verlet under the grains' contact forces.
     #[default]
     Free,
-    /// Does not move.
+    /// Does not move relative to its anchor: a body anchored to a wall
+    /// follows that wall's z as the servo moves it (the compression
+    /// included), one anchored to the centre follows the centre's z.
     Fixed,
     /// Moves at a constant velocity and angular velocity whatever the
-    /// grains do (the work to hold it is booked as input).
+    /// grains do (the work to hold it is booked as input), relative to its
+    /// anchor's z motion as a fixed body.
     Imposed {
         /// Velocity of the centre of mass.
         #[serde(default)]
