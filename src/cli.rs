@@ -348,6 +348,24 @@ fn check(scenario: &Option<PathBuf>, registry: PluginRegistry) -> Result<(), Gra
         e.memory_bytes / (1024.0 * 1024.0),
         l.scenario.limits.max_memory_mib
     );
+    let mut sim = sim;
+    for (b, st) in crate::bodies::bodies(&mut sim.world)
+        .iter()
+        .zip(crate::bodies::states(&mut sim.world))
+    {
+        println!(
+            "  body {} {:<17} = mass {:.6e}, inertia {:.6e}, centre of mass ({:.4}, {:.4}) in the loose start, reach {:.4}, {} part(s), {:?}",
+            b.index,
+            format!("`{}`", b.name),
+            b.mass,
+            b.inertia,
+            st.pos.x,
+            st.pos.y,
+            b.reach,
+            b.shape.parts.len(),
+            b.motion
+        );
+    }
     println!("\nplugins: {}", sim.plugins.join(", "));
     println!("scheduled systems, in order:");
     for s in &sim.systems {

@@ -776,3 +776,28 @@ fn an_imposed_plough_does_the_work_the_budget_books() {
     assert!(max_touch >= 2 && last.kinetic > 0.01 && w > 0.0);
     assert!(closure < 1e-3, "{closure}");
 }
+
+/// A grain thrown at a fixed body at 10 √(P/ρ) overlaps it by about
+/// v √(m/k_n) ≈ 0.09 d, above `watchdog.max_overlap` = 0.05: the watchdog
+/// stops the run with an `overlap` diagnostic naming the grain; at 1 √(P/ρ)
+/// (0.009 d) it does not.
+#[test]
+fn a_grain_driven_into_a_body_trips_the_watchdog() {
+    for (v, trips) in [(10.0, true), (1.0, false)] {
+        let l = scene(
+            "friction: 0.0, restitution: 0.9",
+            "",
+            "(shape: Cuboid(half_extents: (4.0, 1.0)), position: (20.0, 0.0), motion: Fixed)",
+            "watchdog: (every: 1)",
+        );
+        let mut sim = sim_of(&l, &[disk(DVec2::new(20.0, 1.6), DVec2::new(0.0, -v), 1.0)]);
+        sim.steps(2000);
+        let h = sim.halted().cloned();
+        eprintln!("v = {v}: {h:?}");
+        assert_eq!(h.is_some(), trips, "{h:?}");
+        if let Some(d) = h {
+            assert_eq!((d.limit.as_str(), d.grain), ("overlap", Some(0)));
+            assert!(d.value > 0.05 && d.value < 0.12, "{}", d.value);
+        }
+    }
+}

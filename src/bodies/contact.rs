@@ -66,6 +66,10 @@ pub struct BodyContacts {
     /// Whether the energy budget is measured (the contact system reports
     /// work and dissipation, the kick the stored and kinetic energy).
     pub energy: bool,
+    /// The largest grain–body overlap of the last step over the grain's
+    /// diameter, the grain's stable id and the body's index (for the
+    /// watchdog).
+    pub worst_overlap: (f64, u32, u32),
 }
 
 impl BodyContacts {
@@ -163,6 +167,7 @@ pub fn body_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool>(
         }
     }
     let mut sums = StepSums::default();
+    let mut worst = (0.0, 0, 0);
     let mut w_bodies = 0.0;
     let mut w_external = 0.0;
     for (b, mut s) in &mut bodies {
@@ -200,6 +205,9 @@ pub fn body_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool>(
                     continue;
                 };
                 let n = t.n;
+                if t.delta > worst.0 * 2.0 * r {
+                    worst = (t.delta / (2.0 * r), c.ids[q], b.index);
+                }
                 // the grain's surface point, relative to the body's centre
                 let p = d - r * n;
                 let lever = p.perp_dot(n);
@@ -266,6 +274,7 @@ pub fn body_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool>(
         s.force = fb + fe;
         s.torque = tb + te;
     }
+    contacts.worst_overlap = worst;
     if ENERGY {
         let elastic = 0.5
             * (laws.normal.energy_of_sum(sums.normal)

@@ -11,8 +11,9 @@
 //! touched, so a scene without bodies runs the code it ran before. In a
 //! step: the bodies drift after the grains (`Drift`), their contacts are
 //! added after the grain–grain kernel (`Contacts`), they are kicked after
-//! the grains (`Kick`) and logged in `Observe` (`bodies.csv`, and with the
-//! snapshots, their outlines).
+//! the grains (`Kick`) and logged and checked in `Observe` (`bodies.csv`,
+//! with the snapshots their outlines, and the watchdog's limits: a
+//! non-finite body, a grain–body overlap above `watchdog.max_overlap`).
 //!
 //! Energy: with the energy budget, the bodies report through
 //! [`crate::observe::energy::PluginEnergy`]: `work` is the work done on the
@@ -30,7 +31,7 @@ pub mod output;
 pub mod shape;
 
 pub use contact::{BodyContacts, Collider, body_contact_system};
-pub use motion::{Motion, body_drift_system, body_kick_system};
+pub use motion::{Motion, body_drift_system, body_kick_system, body_watchdog_system};
 pub use shape::BodyShape;
 
 use crate::contact::{Laws, NormalLaw, TangentialLaw, WithLaws};
@@ -286,6 +287,7 @@ impl SimPlugin for BodiesPlugin {
             })?;
         b.insert_resource(log);
         b.add_system(StepSet::Observe, output::body_log_system);
+        b.add_system(StepSet::Observe, body_watchdog_system);
         b.persist_components::<BodyState, ()>("bodies")?;
         b.persist::<BodyContacts>("body_contacts")?;
         b.persist_with::<output::BodyLog>("body_log", output::BodyLog::restore)?;

@@ -221,3 +221,62 @@ pub fn body_kick_system(
         e.potential += kinetic + contacts.elastic;
     }
 }
+
+/// The watchdog's checks of the bodies (set `Observe`, before the
+/// watchdog's own, at its interval): a body whose state is not finite, or
+/// a grain overlapping a body by more than `watchdog.max_overlap` of its
+/// diameter, stops the run as the grains' own checks do.
+pub fn body_watchdog_system(
+    wd: Option<ResMut<crate::watchdog::Watchdog>>,
+    clock: Res<Clock>,
+    contacts: Res<BodyContacts>,
+    bodies: Query<(&Body, &BodyState)>,
+) {
+    let Some(mut wd) = wd else { return };
+    if wd.tripped.is_some() || !clock.step.is_multiple_of(wd.every) {
+        return;
+    }
+    let diag = |limit: &str, grain, value, threshold, message| crate::watchdog::Diagnostic {
+        step: clock.step,
+        limit: limit.into(),
+        grain,
+        value,
+        threshold,
+        message,
+    };
+    for (b, s) in &bodies {
+        let ok = s.pos.is_finite()
+            && s.angle.is_finite()
+            && s.vel.is_finite()
+            && s.omega.is_finite()
+            && s.force.is_finite()
+            && s.torque.is_finite();
+        if !ok {
+            wd.tripped = Some(diag(
+                "non_finite",
+                None,
+                f64::NAN,
+                0.0,
+                format!(
+                    "body {} (`{}`) has a non-finite state at step {} (pos {:?}, vel {:?})",
+                    b.index, b.name, clock.step, s.pos, s.vel
+                ),
+            ));
+            return;
+        }
+    }
+    let (rel, id, body) = contacts.worst_overlap;
+    if rel > wd.max_overlap {
+        let th = wd.max_overlap;
+        wd.tripped = Some(diag(
+            "overlap",
+            Some(id),
+            rel,
+            th,
+            format!(
+                "grain {id} overlaps body {body} by {rel:.4} of its diameter at step {} (limit {th}): the time step is too long for the forces on the body, or the body is driven too hard",
+                clock.step
+            ),
+        ));
+    }
+}

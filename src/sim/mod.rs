@@ -351,6 +351,14 @@ impl Simulation {
         state: &crate::start::StartState,
         opts: &SimOptions,
     ) -> Result<Self, GrainsError> {
+        if !loaded.scenario.bodies.is_empty() {
+            // the given grains know nothing of the bodies, which would be
+            // placed across them
+            return Err(GrainsError::Usage(format!(
+                "{}: a scenario with bodies starts from its own loose packing: --from and --packing do not take bodies yet",
+                loaded.origin
+            )));
+        }
         let mut sim = Self::assemble(loaded, &state.grains, Some(state.wall_z), opts, false)?;
         sim.packing_cache = None;
         if state.skip_compression {
