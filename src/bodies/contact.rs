@@ -1,11 +1,14 @@
 //! Grain–body contacts. Each part of each body (a *collider*) keeps the
 //! stable ids of its candidate grains, sorted, with each candidate's
 //! contact state, tangential spring and last force in arrays aligned with
-//! them. The lists are rebuilt when the neighbour list is (a grain has
-//! then moved less than `(skin − range)/2` since) or when a body has moved
-//! that much (any of its points, see [`super::motion::body_drift_system`]):
-//! a candidate is a grain whose disk, grown by the skin, meets the part's
-//! bounding box. At a rebuild the springs of the grains still listed are
+//! them. The lists are rebuilt when the neighbour list is or when a body
+//! has moved `h = (skin − range)/2` (any of its points, see
+//! [`super::motion::body_drift_system`]): a candidate is a grain whose
+//! disk, grown by `skin + h`, meets the part's bounding box. Between two
+//! neighbour-list builds a grain stays within `h` of where it was at the
+//! first, so it moves at most `2h` from where a body's rebuild in between
+//! saw it, and the body at most `h`: every grain that can touch the part
+//! before the next rebuild is listed. At a rebuild the springs of the grains still listed are
 //! carried over by a merge of the two sorted id lists.
 //!
 //! Each step, every candidate is tested against its part (parry's exact
@@ -81,15 +84,16 @@ impl BodyContacts {
             .sum()
     }
 
-    /// List the candidates of every collider again, carrying the springs of
-    /// the grains that stay over.
-    fn rebuild(&mut self, st: &GrainStore, skin: f64, bodies: &[(&Body, &BodyState)]) {
+    /// List the candidates of every collider again (the grains within
+    /// `margin` of a part's bounding box), carrying the springs of the
+    /// grains that stay over.
+    fn rebuild(&mut self, st: &GrainStore, margin: f64, bodies: &[(&Body, &BodyState)]) {
         let n = st.len();
         for c in &mut self.colliders {
             let (b, s) = bodies[c.body as usize];
             let rot = DVec2::new(s.angle.cos(), s.angle.sin());
             let (lo, hi) = b.shape.part_aabb(c.part as usize, rot);
-            let (lo, hi) = (lo - DVec2::splat(skin), hi + DVec2::splat(skin));
+            let (lo, hi) = (lo - DVec2::splat(margin), hi + DVec2::splat(margin));
             let old_ids = std::mem::take(&mut c.ids);
             let old_state = std::mem::take(&mut c.state);
             let old_hist = std::mem::take(&mut c.hist);
@@ -158,7 +162,8 @@ pub fn body_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool>(
     if contacts.builds != list.builds || contacts.dirty {
         let mut view: Vec<(&Body, &BodyState)> = bodies.iter().collect();
         view.sort_by_key(|(b, _)| b.index);
-        contacts.rebuild(st, list.skin, &view);
+        let margin = list.skin + 0.5 * (list.skin - list.range);
+        contacts.rebuild(st, margin, &view);
         contacts.builds = list.builds;
         drop(view);
         for (_, mut s) in &mut bodies {
