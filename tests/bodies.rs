@@ -427,7 +427,8 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
-/// The rod cell: the fixed ball keeps its place above the bottom wall as
+/// The rod cell: the loose start puts no grain across a body (and all 400
+/// of them in the cell), the fixed ball keeps its place above the bottom wall as
 /// the servo moves the wall, the energy budget closes to < 1e-3 since shearing began
 /// (measured 7.6e-5), the rod is touched by the
 /// grains, and a run stopped mid-way on two threads and resumed on one
@@ -439,6 +440,19 @@ fn a_cell_with_a_free_rod_closes_its_energy_and_resumes_bit_identically() {
     let l = LoadedScenario::from_str(ROD_CELL, "rod_cell.ron").unwrap_or_else(|e| panic!("{e}"));
     let da = fresh_dir("full");
     let mut full = Simulation::new(&l, &opts(&da, 1)).unwrap();
+    // the loose start leaves the bodies' sites empty
+    let (bottom, top) = full.walls().unwrap();
+    let placed = grains::bodies::placements(&l.scenario, Some([bottom.z, top.z]));
+    let st = full.store();
+    assert_eq!(st.n_free, 400);
+    for k in 0..st.len() {
+        for p in &placed {
+            assert!(
+                !p.overlaps(st.pos[k], st.radius[k], st.width),
+                "grain {k} starts in a body"
+            );
+        }
+    }
     let m = full.run_to_end(Some(&da)).unwrap();
     assert_eq!(m.status, "completed");
     let closure = m.energy_closure.unwrap();
