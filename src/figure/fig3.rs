@@ -253,6 +253,28 @@ fn linearity(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal, numbers
         "max/min over wall speeds of the geometric mean of |gammadot_m/gammadot_b| (shared MR amplitudes)",
     );
     numbers.put("linearity_amplitudes", shared as f64, 0.0, "");
+    if let Some((spread, err, used)) = intercept_spread(mr, runs, "a") {
+        numbers.put(
+            "linearity_at_equal_Ym_spread",
+            spread,
+            err,
+            "exp(max - min) over wall speeds of the intercepts a_k of ln|gammadot_m/gammadot_b| = a_k + s (1 - |Y_m|), one slope s for all speeds (|Y_m| < 1)",
+        );
+        numbers.put(
+            "linearity_at_equal_Ym_runs",
+            used as f64,
+            0.0,
+            "runs in that fit",
+        );
+    }
+    if let Some((spread, err, _)) = intercept_spread(mr, runs, "v") {
+        numbers.put(
+            "linearity_fixed_forcing_at_equal_Ym_spread",
+            spread,
+            err,
+            "the same over the speeds of series v (buffer amplitude fixed)",
+        );
+    }
     // the bulk stress ratio each series of speeds holds: the linearity test
     // compares like with like only when Y_b is the same in every series
     for tag in ["a", "v"] {
@@ -308,6 +330,74 @@ fn linearity(mr: &[(usize, MrRun)], runs: &[PlannedRun], chi: &NonLocal, numbers
     numbers.put("collapse_amplitudes", shared_b as f64, 0.0, "");
 }
 
+/// Linearity at equal Y_m: fit ln|γ̇_m/γ̇_b| = a_k + s (1 − |Y_m|) over the
+/// runs of the series of panel `tag` with |Y_m| < 1 and a finite ratio
+/// (weighted by γ̇_m's error), one intercept a_k per series and one slope s
+/// for all: at the same Y_m the series differ by e^{a_k − a_l}, so
+/// proportionality to γ̇_b is `exp(max a − min a)` = 1. Returns that spread,
+/// its error (from the covariance of the two extreme intercepts) and the
+/// runs used; None with fewer than two series or too few runs.
+fn intercept_spread(
+    mr: &[(usize, MrRun)],
+    runs: &[PlannedRun],
+    tag: &str,
+) -> Option<(f64, f64, usize)> {
+    let mut groups: Vec<i64> = Vec::new();
+    let mut pts: Vec<(usize, f64, f64, f64)> = Vec::new();
+    for (k, m) in mr {
+        let Some(g) = runs[*k].def.tags.get(tag) else {
+            continue;
+        };
+        let g = *g as i64;
+        let r = (m.gammadot_m.v / m.a.gammadot_b).abs();
+        let e = m.gammadot_m.e / m.a.gammadot_b;
+        if !(r.is_finite() && r > 0.0 && e > 0.0 && m.y_m.v.abs() < 1.0) {
+            continue;
+        }
+        let c = match groups.iter().position(|&x| x == g) {
+            Some(c) => c,
+            None => {
+                groups.push(g);
+                groups.len() - 1
+            }
+        };
+        pts.push((c, 1.0 - m.y_m.v.abs(), r.ln(), e / r));
+    }
+    common_slope_spread(&pts, groups.len())
+}
+
+/// The spread `exp(max a − min a)` of the intercepts of
+/// y = a_c + s x fitted to `pts` = (series c < ng, x, y, σ_y) with one slope
+/// for all series, its error and the points used.
+fn common_slope_spread(pts: &[(usize, f64, f64, f64)], ng: usize) -> Option<(f64, f64, usize)> {
+    if ng < 2 {
+        return None;
+    }
+    let rows: Vec<(Vec<f64>, f64, Option<f64>)> = pts
+        .iter()
+        .map(|&(c, x, y, e)| {
+            let mut f = vec![0.0; ng + 1];
+            f[c] = 1.0;
+            f[ng] = x;
+            (f, y, Some(e))
+        })
+        .collect();
+    let fit = linear_lsq(&rows)?;
+    let (mut hi, mut lo) = (0, 0);
+    for c in 0..ng {
+        if fit.params[c] > fit.params[hi] {
+            hi = c;
+        }
+        if fit.params[c] < fit.params[lo] {
+            lo = c;
+        }
+    }
+    let n = fit.params.len();
+    let var = fit.cov[hi * n + hi] + fit.cov[lo * n + lo] - 2.0 * fit.cov[hi * n + lo];
+    let spread = (fit.params[hi] - fit.params[lo]).exp();
+    Some((spread, spread * var.max(0.0).sqrt(), pts.len()))
+}
+
 /// The mean Y_b of each series of panel `tag` (over its runs where Y_b is
 /// finite), by series number.
 fn series_mean_y_b(mr: &[(usize, MrRun)], runs: &[PlannedRun], tag: &str) -> BTreeMap<i64, f64> {
@@ -330,12 +420,16 @@ fn series_mean_y_b(mr: &[(usize, MrRun)], runs: &[PlannedRun], tag: &str) -> BTr
 /// values at the keys (micro-rheometer amplitudes) every series shares, and
 /// the number of shared keys (NaN with fewer than two series or no key).
 fn ratio_spread(series: &BTreeMap<i64, BTreeMap<i64, f64>>) -> (f64, usize) {
+    // a key is shared when every series has a finite, positive value there
+    // (a run whose crossings were not found has no γ̇_b: NaN)
+    let usable =
+        |s: &BTreeMap<i64, f64>, a: &i64| s.get(a).is_some_and(|v| v.is_finite() && *v > 0.0);
     let common: Vec<i64> = series
         .values()
         .next()
         .map(|f| {
             f.keys()
-                .filter(|a| series.values().all(|s| s.contains_key(a)))
+                .filter(|a| series.values().all(|s| usable(s, a)))
                 .copied()
                 .collect()
         })
@@ -392,6 +486,38 @@ fn theory_numbers(cols: &[Vec<f64>], numbers: &mut Numbers) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn common_slope_spread_recovers_the_intercept_ratio() {
+        // two series on one slope −3, intercepts ln 0.1 and ln 0.2: at equal
+        // x they differ by a factor 2, whatever x each series was sampled at
+        let mut pts = Vec::new();
+        for (c, a, xs) in [
+            (0, 0.1f64.ln(), [0.1, 0.3, 0.5]),
+            (1, 0.2f64.ln(), [0.6, 0.8, 0.9]),
+        ] {
+            for x in xs {
+                pts.push((c, x, a - 3.0 * x, 0.05));
+            }
+        }
+        let (spread, err, n) = common_slope_spread(&pts, 2).unwrap();
+        assert_eq!(n, 6);
+        assert!((spread - 2.0).abs() < 1e-9, "{spread}");
+        assert!(err > 0.0 && err.is_finite());
+        assert!(common_slope_spread(&pts[..3], 1).is_none());
+    }
+
+    #[test]
+    fn ratio_spread_skips_keys_where_a_series_has_no_value() {
+        let s = |v: &[(i64, f64)]| v.iter().copied().collect::<BTreeMap<i64, f64>>();
+        let mut m = BTreeMap::new();
+        m.insert(0, s(&[(1, 1.0), (2, f64::NAN), (3, 4.0)]));
+        m.insert(1, s(&[(1, 2.0), (2, 8.0), (3, 8.0)]));
+        // key 2 is NaN in series 0: only keys 1 and 3 count, gm 2 against 4
+        let (spread, n) = ratio_spread(&m);
+        assert_eq!(n, 2);
+        assert!((spread - 2.0).abs() < 1e-12, "{spread}");
+    }
 
     #[test]
     fn ratio_spread_uses_the_shared_amplitudes_only() {
