@@ -50,6 +50,9 @@ pub fn plugins_for(s: &Scenario, contact: &ContactParams, walls: bool) -> Vec<Bo
         v.push(Box::new(crate::bodies::BodiesPlugin { energy }));
     }
     if walls {
+        if s.walls.profiled() {
+            v.push(Box::new(crate::wall_profile::WallProfilePlugin { energy }));
+        }
         v.push(Box::new(WallsPlugin));
         v.push(Box::new(ServoPlugin));
         if s.run.steady.is_some() {

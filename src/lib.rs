@@ -41,6 +41,7 @@ pub mod study;
 pub mod sweep;
 pub mod theory;
 pub mod thread_probe;
+pub mod wall_profile;
 pub mod walls;
 pub mod watchdog;
 

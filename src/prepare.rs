@@ -51,7 +51,10 @@ pub fn shear_cell(s: &Scenario) -> Packing {
             x += d;
         }
     };
-    wall_row(&mut rng, BOTTOM, 0.0, &mut grains);
+    let profiles = crate::wall_profile::WallProfiles::of(s);
+    if s.walls.profile_of(true).is_grains() {
+        wall_row(&mut rng, BOTTOM, 0.0, &mut grains);
+    }
 
     // jittered hexagonal lattice: nearest-neighbour pitch a ≥ d_max, each
     // grain displaced inside a disc of radius (a − d)/2, so nothing overlaps
@@ -66,13 +69,16 @@ pub fn shear_cell(s: &Scenario) -> Packing {
     };
     let ncol = (width / a).round() as usize;
     let h = a * 3f64.sqrt() / 2.0;
-    let z0 = 0.5 * d_max + 0.5 * a;
+    // the first row clears the bottom wall's surface (its grains' tops, or
+    // the profile's highest point), the top wall clears the last row
+    let z0 = profiles.surface(true, 0.5 * d_max) + 0.5 * a;
+    let top_surface = profiles.surface(false, 0.5 * d_max);
     let site_pos = |site: usize| {
         let (r, c) = (site / ncol, site % ncol);
         let shift = if r % 2 == 1 { 0.5 * a } else { 0.0 };
         DVec2::new((c as f64 + 0.5) * a + shift, z0 + r as f64 * h)
     };
-    let top_of = |nrow: usize| z0 + (nrow - 1) as f64 * h + 0.5 * a + 0.5 * d_max;
+    let top_of = |nrow: usize| z0 + (nrow - 1) as f64 * h + 0.5 * a + top_surface;
     let mut nrow = g.count.div_ceil(ncol);
     let mut sites: Vec<usize> = if s.bodies.is_empty() {
         (0..nrow * ncol).collect()
@@ -119,7 +125,9 @@ pub fn shear_cell(s: &Scenario) -> Packing {
         });
     }
     let z_top = top_of(nrow);
-    wall_row(&mut rng, TOP, z_top, &mut grains);
+    if s.walls.profile_of(false).is_grains() {
+        wall_row(&mut rng, TOP, z_top, &mut grains);
+    }
     Packing {
         grains,
         wall_z: [0.0, z_top],

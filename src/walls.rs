@@ -1,4 +1,5 @@
-//! The two rough walls: rigid rows of glued grains moving at ±V along x,
+//! The two walls: rigid rows of glued grains (or any profile, see
+//! [`crate::wall_profile`]) moving at ±V along x,
 //! each servo-controlled in z to hold the normal stress P_w (the supplement's
 //! cell; `walls.servo: Top` fixes the bottom one, as grains once did).
 //!
@@ -89,17 +90,24 @@ pub struct ServoTarget {
 
 /// Sum the contact forces on each wall's grains and the wall's work (set
 /// `WallControl`, before the servo).
+///
+/// A profiled wall ([`crate::wall_profile`]) has no grains: its force is
+/// the sum of its grain–profile contact forces, formed by its contact system.
 pub fn wall_force_system(
     store: Res<GrainStore>,
     clock: Res<crate::clock::Clock>,
+    profile: Option<Res<crate::wall_profile::ProfileContacts>>,
     mut walls: Query<&mut WallBody>,
 ) {
     for mut w in &mut walls {
         let side = if w.bottom { 0 } else { 1 };
-        let f: DVec2 = store.wall_slots[side]
-            .iter()
-            .map(|&k| store.force[k as usize])
-            .sum();
+        let f: DVec2 = match &profile {
+            Some(p) if p.profiled[side] => p.force[side],
+            _ => store.wall_slots[side]
+                .iter()
+                .map(|&k| store.force[k as usize])
+                .sum(),
+        };
         let avg = 0.5 * (w.force + f);
         w.force = f;
         w.work = -(avg.x * w.vx + avg.y * w.vz) * clock.dt;
@@ -306,19 +314,33 @@ impl SimPlugin for ServoPlugin {
     }
     fn build(&self, b: &mut SimBuilder) -> Result<(), GrainsError> {
         let w = &b.scenario.walls;
-        let (wall_mass, n_wall) = {
-            let st = b.world.resource::<crate::store::GrainStore>();
-            let m = |side: usize| {
-                st.wall_slots[side]
-                    .iter()
-                    .map(|&k| st.mass[k as usize])
-                    .sum()
-            };
-            let n = |side: usize| st.wall_slots[side].len() as f64;
-            ([m(0), m(1)], [n(0), n(1)])
-        };
         let g = &b.scenario.grains;
         let m_mean = g.mean_mass();
+        let (wall_mass, n_wall) = {
+            let st = b.world.resource::<crate::store::GrainStore>();
+            // a profiled wall has no grains: it weighs, and its contacts
+            // damp it, as a row of mean grains one diameter apart would
+            let profiled = |side: usize| !w.profile_of(side == 0).is_grains();
+            let row = st.width / g.diameter;
+            let m = |side: usize| {
+                if profiled(side) {
+                    row * m_mean
+                } else {
+                    st.wall_slots[side]
+                        .iter()
+                        .map(|&k| st.mass[k as usize])
+                        .sum()
+                }
+            };
+            let n = |side: usize| {
+                if profiled(side) {
+                    row
+                } else {
+                    st.wall_slots[side].len() as f64
+                }
+            };
+            ([m(0), m(1)], [n(0), n(1)])
+        };
         let prm = *b.world.resource::<crate::contact::ContactParams>();
         let per_grain = prm.damp_prefactor * m_mean.sqrt();
         b.insert_resource(ServoTarget {

@@ -249,7 +249,7 @@ impl Default for ContactSpec {
     }
 }
 
-/// The two rough walls made of glued grains.
+/// The two walls: rough rows of glued grains, or any periodic profile.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct WallsSpec {
@@ -267,6 +267,100 @@ pub struct WallsSpec {
     pub servo_damping: f64,
     /// Changes of P_w during the run (after preparation).
     pub pressure_steps: Vec<PressureStep>,
+    /// The walls' profile (both walls, each in its own frame, so the
+    /// bottom wall is the mirror image of the top one): rows of glued
+    /// grains (`Grains`, the default), or a rigid periodic line (`Flat`,
+    /// `Sinusoid`, `Sawtooth`, `Polyline`) that the grains touch with the
+    /// scenario's contact laws. See [`WallProfile`].
+    #[serde(skip_serializing_if = "WallProfile::is_grains")]
+    pub profile: WallProfile,
+    /// The bottom wall's profile, when it differs from `profile`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bottom_profile: Option<WallProfile>,
+    /// Friction coefficient of the grain–profile contacts (default: the
+    /// scenario's `contact.friction`); 0 makes a profiled wall frictionless
+    /// with frictional grains. Only with a profiled wall.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile_friction: Option<f64>,
+}
+
+impl WallsSpec {
+    /// The profile of the bottom (`bottom = true`) or the top wall.
+    pub fn profile_of(&self, bottom: bool) -> &WallProfile {
+        match (&self.bottom_profile, bottom) {
+            (Some(p), true) => p,
+            _ => &self.profile,
+        }
+    }
+
+    /// Whether either wall is a profile rather than glued grains.
+    pub fn profiled(&self) -> bool {
+        !self.profile_of(true).is_grains() || !self.profile_of(false).is_grains()
+    }
+}
+
+/// The profile of a wall, in the wall's own frame: x along the wall (the
+/// profile moves with the wall), h the height towards the grains above the
+/// wall's *reference line* (the line whose z the servo moves and whose
+/// distance to the other wall's is the gap). A profile is periodic in x
+/// with the cell's width.
+///
+/// ```ron
+/// walls: (profile: Sinusoid(amplitude: 0.5, wavelength: 4.0), bottom_profile: Some(Flat)),
+/// ```
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum WallProfile {
+    /// A row of glued grains (the paper's rough wall); the reference line
+    /// is the line of their centres.
+    #[default]
+    Grains,
+    /// A flat line: the reference line itself.
+    Flat,
+    /// h = A sin(2π x/λ), drawn as `segments` chords per wavelength; the
+    /// reference line is its mean line. λ must divide the cell's width.
+    Sinusoid {
+        /// A, the half peak-to-peak height, in d (> 0).
+        amplitude: f64,
+        /// λ, in d (> 0, the width a whole multiple of it).
+        wavelength: f64,
+        /// Chords per wavelength (at least 4; default 32).
+        #[serde(default = "sinusoid_segments")]
+        segments: u32,
+    },
+    /// Teeth of height 2A: over each wavelength h goes linearly from −A
+    /// to +A and back vertically, the vertical faces facing the way the
+    /// wall moves at V > 0 (+x on the top wall, −x on the bottom one: both
+    /// walls push the grains with their steep faces); the reference line
+    /// is its mean line.
+    Sawtooth {
+        /// A, half the teeth's height, in d (> 0).
+        amplitude: f64,
+        /// λ, in d (> 0, the width a whole multiple of it).
+        wavelength: f64,
+    },
+    /// Any periodic line: one period's vertices `(x, h)` in order along the
+    /// wall, x in [0, width); the period is closed by the segment from the
+    /// last vertex to the first one moved by the width (a last vertex at
+    /// x = width, equal to the first moved by the width, may be written and
+    /// is dropped). The line may overhang but not cross itself; each
+    /// segment spans at most half the width in x. Heights are shifted so
+    /// that the mean line is the reference line.
+    Polyline {
+        /// The vertices, at least 2.
+        points: Vec<(f64, f64)>,
+    },
+}
+
+fn sinusoid_segments() -> u32 {
+    32
+}
+
+impl WallProfile {
+    /// Whether this is today's wall of glued grains.
+    pub fn is_grains(&self) -> bool {
+        matches!(self, WallProfile::Grains)
+    }
 }
 
 impl Default for WallsSpec {
@@ -277,6 +371,9 @@ impl Default for WallsSpec {
             servo: ServoWalls::Both,
             servo_damping: 0.01,
             pressure_steps: Vec::new(),
+            profile: WallProfile::Grains,
+            bottom_profile: None,
+            profile_friction: None,
         }
     }
 }

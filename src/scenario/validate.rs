@@ -259,6 +259,7 @@ fn rules(s: &Scenario, src: &str, origin: &str) -> Result<Derived, GrainsError> 
             ),
         ));
     }
+    check_wall_profiles(&c, s, params.frictional())?;
     let phi0 = cell.initial_packing_fraction;
     // the loose start is a jittered hexagonal lattice of pitch ≥ d_max
     let mean_d2 = g.diameter * g.diameter * (1.0 + g.polydispersity * g.polydispersity / 3.0);
@@ -653,6 +654,66 @@ fn check_forcing(
                     ),
                 ));
             }
+        }
+    }
+    Ok(())
+}
+
+/// The walls' profiles (`walls.profile`, `walls.bottom_profile`) and
+/// `walls.profile_friction`, each error on its dotted field (a field
+/// inside `Some(...)` that cannot be located is blamed on the profile).
+fn check_wall_profiles(c: &Ctx, s: &Scenario, frictional: bool) -> Result<(), GrainsError> {
+    let w = &s.walls;
+    let given = [
+        ("walls.profile", false, true),
+        ("walls.bottom_profile", true, w.bottom_profile.is_some()),
+    ];
+    for (field, bottom, present) in given {
+        if !present {
+            continue;
+        }
+        let p = w.profile_of(bottom);
+        if let Err((sub, m)) =
+            crate::wall_profile::ProfileGeometry::from_spec(p, s.cell.width, bottom)
+        {
+            let full = if sub.is_empty() {
+                field.to_string()
+            } else {
+                format!("{field}.{sub}")
+            };
+            let at = if super::locate_field(c.src, &full).line.is_some() {
+                full.clone()
+            } else {
+                field.to_string()
+            };
+            let mut e = c.err(&at, m);
+            if let GrainsError::Invalid { field: f, .. } = &mut e {
+                *f = full;
+            }
+            return Err(e);
+        }
+    }
+    if w.profiled() && s.simple_shear.is_some() {
+        return Err(c.err_among(
+            &["walls.profile", "walls.bottom_profile"],
+            "must be Grains in simple shear (the box has no walls)",
+        ));
+    }
+    if let Some(mu) = w.profile_friction {
+        c.non_negative("walls.profile_friction", mu)?;
+        if !w.profiled() {
+            return Err(c.err(
+                "walls.profile_friction",
+                "is the friction of profiled walls: give walls.profile (Flat, Sinusoid, Sawtooth or Polyline), or remove it",
+            ));
+        }
+        if mu > 0.0 && !frictional {
+            return Err(c.err(
+                "walls.profile_friction",
+                format!(
+                    "is {mu} but the contact law has no tangential force (contact.tangential or contact.friction): the walls cannot be frictional"
+                ),
+            ));
         }
     }
     Ok(())
