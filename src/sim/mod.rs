@@ -359,6 +359,18 @@ impl Simulation {
                 loaded.origin
             )));
         }
+        let w = &loaded.scenario.walls;
+        for (bottom, body, name) in [
+            (true, crate::store::BOTTOM, "bottom"),
+            (false, crate::store::TOP, "top"),
+        ] {
+            if !w.profile_of(bottom).is_grains() && state.grains.iter().any(|g| g.body == body) {
+                return Err(GrainsError::Usage(format!(
+                    "{}: the {name} wall is a profile, but the given state has grains glued to it: start a profiled cell from its own loose packing or from a run of the same walls",
+                    loaded.origin
+                )));
+            }
+        }
         let mut sim = Self::assemble(loaded, &state.grains, Some(state.wall_z), opts, false)?;
         sim.packing_cache = None;
         if state.skip_compression {

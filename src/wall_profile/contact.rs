@@ -59,6 +59,8 @@ pub struct ProfileContacts {
     pub elastic: f64,
     /// The largest overlap over the grain's diameter this step.
     pub worst_overlap: f64,
+    /// The largest overlap over the grain's diameter since the start.
+    pub max_overlap: f64,
     /// Friction coefficient of the grain–profile contacts.
     pub friction: f64,
 }
@@ -250,6 +252,7 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
         pc.force[side] = fw;
     }
     pc.worst_overlap = worst;
+    pc.max_overlap = pc.max_overlap.max(worst);
     if ENERGY {
         let elastic = 0.5
             * (laws.normal.energy_of_sum(e_normal) + laws.tangential.energy_of_sum(e_tangential));
