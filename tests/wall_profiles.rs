@@ -564,3 +564,42 @@ fn the_sinusoid_scenario_is_accepted() {
     assert!(p > k, "{names:?}");
     assert_eq!(sim.store().n_free, sim.store().len(), "no glued grain");
 }
+
+/// The steady-state test reads a profiled wall's stresses as a glued
+/// wall's: a sinusoid-walled cell (frictional walls) gets a verdict, steady,
+/// after at least the minimum warm-up and two windows (0.95 of it: the
+/// windows are planned in steps at the gap when shearing starts, and a
+/// dilating gap shortens them in strain by a few %), before the cap (10).
+/// Seeds 1, 2, 3, 4, 5 were all steady, at strains 6.6, 5.6, 5.2, 9.0,
+/// 5.7; this one is seed 3.
+#[test]
+fn a_profiled_cell_reaches_a_steady_verdict() {
+    let src = r#"(
+        name: "steady_profiled",
+        seed: 3,
+        grains: (count: 200, polydispersity: 0.2),
+        cell: (width: 12.0),
+        walls: (speed: 1.0, profile: Sinusoid(amplitude: 0.5, wavelength: 3.0)),
+        run: (max_prepare_time: 20.0, warmup_strain: 0.5,
+              steady: (window_strain: 0.5, max_warmup_strain: 10.0), strain: 0.5),
+        forcing: [],
+        observables: [],
+    )"#;
+    let l = load(src, "steady_profiled.ron");
+    let mut sim = Simulation::new(
+        &l,
+        &SimOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = sim.run_to_end(None).unwrap();
+    let v = m.steady.expect("a verdict");
+    eprintln!(
+        "steady {} at strain {:.3} after {} windows",
+        v.steady, v.strain, v.windows
+    );
+    assert!(v.steady, "{v:?}");
+    assert!(v.strain >= 0.95 * 1.5 && v.strain < 10.0, "{}", v.strain);
+}

@@ -5,7 +5,7 @@
 //! candidates are listed again when the neighbour list is rebuilt or the
 //! wall has moved `h = (skin − range)/2` since the last listing (the
 //! argument of [`crate::bodies::contact`]: a candidate is a grain whose
-//! disk grown by `skin + h` meets the segment's bounding box), the springs
+//! disk grown by `skin + h` meets the segment), the springs
 //! of the pairs still listed carried over by a merge.
 //!
 //! A touching pair gets the scenario's contact laws, monomorphised, with
@@ -57,8 +57,9 @@ pub struct ProfileContacts {
     pub rebuilds: u64,
     /// Stored energy of the grain–profile springs after the last step.
     pub elastic: f64,
-    /// The largest overlap over the grain's diameter this step.
-    pub worst_overlap: f64,
+    /// The largest overlap over the grain's diameter this step, the
+    /// grain's stable id and its wall (0 bottom, 1 top).
+    pub worst_overlap: (f64, u32, u8),
     /// The largest overlap over the grain's diameter since the start.
     pub max_overlap: f64,
     /// Friction coefficient of the grain–profile contacts.
@@ -108,6 +109,7 @@ fn rebuild(
                 || ci.x - reach > geo.hi[s].x
                 || ci.y + reach < geo.lo[s].y
                 || ci.y - reach > geo.hi[s].y
+                || geo.distance(s, c) >= reach
             {
                 continue;
             }
@@ -176,7 +178,7 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
     }
     let mu = pc.friction;
     let (mut e_normal, mut e_tangential, mut work2, mut w_walls) = (0.0, 0.0, 0.0, 0.0);
-    let mut worst = 0.0f64;
+    let mut worst = (0.0f64, 0u32, 0u8);
     for side in 0..2 {
         let (Some(geo), Some(w)) = (&profiles.0[side], &wall[side]) else {
             continue;
@@ -185,12 +187,17 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
         let v_wall = DVec2::new(w.vx, w.vz);
         let pairs = &mut pc.walls[side];
         let mut fw = DVec2::ZERO;
+        // the pairs come grain by grain: the grain's frame once per grain
+        let (mut last, mut k, mut r, mut c) = (usize::MAX, 0, 0.0, DVec2::ZERO);
         for q in 0..pairs.keys.len() {
             let id = (pairs.keys[q] >> 32) as usize;
             let seg = (pairs.keys[q] & 0xffff_ffff) as usize;
-            let k = st.slot_of[id] as usize;
-            let r = st.radius[k];
-            let c = wall_frame(st.pos[k], w, st.width);
+            if id != last {
+                last = id;
+                k = st.slot_of[id] as usize;
+                r = st.radius[k];
+                c = wall_frame(st.pos[k], w, st.width);
+            }
             let old = pairs.out[q];
             let Some(t) = geo.touch(seg, c, r) else {
                 if pairs.state[q] != OPEN {
@@ -203,7 +210,9 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
                 }
                 continue;
             };
-            worst = worst.max(t.delta / (2.0 * r));
+            if t.delta > worst.0 * 2.0 * r {
+                worst = (t.delta / (2.0 * r), id as u32, side as u8);
+            }
             // the normal in the cell's frame (the top wall's frame is mirrored)
             let n = DVec2::new(t.n.x, s * t.n.y);
             let pg = laws.pair(PairGeometry {
@@ -252,7 +261,7 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
         pc.force[side] = fw;
     }
     pc.worst_overlap = worst;
-    pc.max_overlap = pc.max_overlap.max(worst);
+    pc.max_overlap = pc.max_overlap.max(worst.0);
     if ENERGY {
         let elastic = 0.5
             * (laws.normal.energy_of_sum(e_normal) + laws.tangential.energy_of_sum(e_tangential));
@@ -263,5 +272,35 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
             e.potential += elastic;
             e.dissipation += dissipation;
         }
+    }
+}
+
+/// Stop the run when a grain overlaps a profiled wall by more than the
+/// watchdog's `max_overlap` of its diameter (set `Observe`, at the
+/// watchdog's interval), as a grain–body overlap does.
+pub fn profile_watchdog_system(
+    wd: Option<ResMut<crate::watchdog::Watchdog>>,
+    clock: Res<Clock>,
+    contacts: Res<ProfileContacts>,
+) {
+    let Some(mut wd) = wd else { return };
+    if wd.tripped.is_some() || !clock.step.is_multiple_of(wd.every) {
+        return;
+    }
+    let (rel, id, side) = contacts.worst_overlap;
+    if rel > wd.max_overlap {
+        let th = wd.max_overlap;
+        let wall = if side == 0 { "bottom" } else { "top" };
+        wd.tripped = Some(crate::watchdog::Diagnostic {
+            step: clock.step,
+            limit: "overlap".into(),
+            grain: Some(id),
+            value: rel,
+            threshold: th,
+            message: format!(
+                "grain {id} overlaps the {wall} wall's profile by {rel:.4} of its diameter at step {} (limit {th}): the time step is too long for the forces at the wall",
+                clock.step
+            ),
+        });
     }
 }

@@ -224,11 +224,29 @@ impl ProfileGeometry {
         self.start.is_empty()
     }
 
-    /// `c` moved by a whole number of widths to the image nearest segment `k`.
+    /// `c` (x in [0, width)) moved by a whole number of widths to the
+    /// image nearest segment `k` (whose midpoint is within a width of
+    /// [0, width), so one move is enough).
     #[inline(always)]
     pub fn image(&self, k: usize, c: DVec2) -> DVec2 {
         let w = self.width;
-        DVec2::new(c.x + w * ((self.mid_x[k] - c.x) / w).round(), c.y)
+        let dx = c.x - self.mid_x[k];
+        let x = if dx > 0.5 * w {
+            c.x - w
+        } else if dx < -0.5 * w {
+            c.x + w
+        } else {
+            c.x
+        };
+        DVec2::new(x, c.y)
+    }
+
+    /// Distance from `c` (x in [0, width)) to segment `k` (its nearest image).
+    #[inline]
+    pub fn distance(&self, k: usize, c: DVec2) -> f64 {
+        let d = self.image(k, c) - self.start[k];
+        let t = (d.dot(self.edge[k]) * self.inv_len2[k]).clamp(0.0, 1.0);
+        (d - t * self.edge[k]).length()
     }
 
     /// Where a disk of radius `r` centred at `c` (wall frame, any x)

@@ -10,8 +10,9 @@
 //! [`crate::core_plugins::plugins_for`]): a cell of glued-grain walls runs
 //! exactly the systems it ran before. The plugin adds, through
 //! `add_system`, the contact system of the scenario's laws (`Contacts`,
-//! after the grain–grain kernel and the bodies) and, with the `Snapshots`
-//! observable, [`output::profile_outline_system`] (`Observe`). Its state,
+//! after the grain–grain kernel and the bodies), the watchdog's overlap
+//! check ([`contact::profile_watchdog_system`], `Observe`) and, with the
+//! `Snapshots` observable, [`output::profile_outline_system`] (`Observe`). Its state,
 //! [`ProfileContacts`] (the candidate pairs with their springs), is
 //! checkpointed under `wall_profile_contacts`.
 //!
@@ -102,6 +103,7 @@ impl SimPlugin for WallProfilePlugin {
             b.insert_resource(output::ProfileOutlines { every, dir });
             b.add_system(StepSet::Observe, output::profile_outline_system);
         }
+        b.add_system(StepSet::Observe, contact::profile_watchdog_system);
         b.persist::<ProfileContacts>("wall_profile_contacts")?;
         Ok(())
     }
