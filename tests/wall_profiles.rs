@@ -603,3 +603,40 @@ fn a_profiled_cell_reaches_a_steady_verdict() {
     assert!(v.steady, "{v:?}");
     assert!(v.strain >= 0.95 * 1.5 && v.strain < 10.0, "{}", v.strain);
 }
+
+/// The profile fields can be set like any field (`--set`, sweeps, the
+/// study), though a resolved scenario of glued walls does not write them:
+/// a sweep over the amplitude is a study of wall roughness.
+#[test]
+fn profile_fields_can_be_set() {
+    let base = load("(cell: (width: 12.0), observables: [])", "base.ron");
+    assert!(!base.resolved_ron().contains("profile"));
+    let l = grains::scenario::set_fields(
+        &base,
+        &[
+            ("walls.profile", "Sinusoid(amplitude: 0.2, wavelength: 4.0)"),
+            ("walls.profile.amplitude", "0.3"),
+            ("walls.bottom_profile", "Some(Flat)"),
+        ],
+        "set",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let w = &l.scenario.walls;
+    assert_eq!(
+        w.profile,
+        grains::scenario::WallProfile::Sinusoid {
+            amplitude: 0.3,
+            wavelength: 4.0,
+            segments: 32
+        }
+    );
+    assert_eq!(w.bottom_profile, Some(grains::scenario::WallProfile::Flat));
+    // a bad value set is the same positioned-by-field error
+    let e = grains::scenario::set_fields(
+        &base,
+        &[("walls.profile", "Sawtooth(amplitude: 0.3, wavelength: 5.0)")],
+        "set",
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("walls.profile.wavelength"), "{e}");
+}

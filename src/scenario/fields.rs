@@ -35,9 +35,11 @@ impl SetError {
 /// The RON of a scenario with every default filled in (the text a field
 /// is set in, and a run folder's `scenario.ron`).
 pub fn render(s: &Scenario) -> String {
-    ron_options()
-        .to_string_pretty(s, ron::ser::PrettyConfig::default())
-        .expect("a scenario always serialises")
+    super::types::with_every_field(|| {
+        ron_options()
+            .to_string_pretty(s, ron::ser::PrettyConfig::default())
+            .expect("a scenario always serialises")
+    })
 }
 
 /// The RON text of a value, as [`render`] writes it: the value of an

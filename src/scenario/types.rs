@@ -272,16 +272,43 @@ pub struct WallsSpec {
     /// grains (`Grains`, the default), or a rigid periodic line (`Flat`,
     /// `Sinusoid`, `Sawtooth`, `Polyline`) that the grains touch with the
     /// scenario's contact laws. See [`WallProfile`].
-    #[serde(skip_serializing_if = "WallProfile::is_grains")]
+    #[serde(skip_serializing_if = "skip_grains")]
     pub profile: WallProfile,
     /// The bottom wall's profile, when it differs from `profile`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "skip_none")]
     pub bottom_profile: Option<WallProfile>,
     /// Friction coefficient of the grain–profile contacts (default: the
     /// scenario's `contact.friction`); 0 makes a profiled wall frictionless
     /// with frictional grains. Only with a profiled wall.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "skip_none")]
     pub profile_friction: Option<f64>,
+}
+
+thread_local! {
+    static EVERY_FIELD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Run `f` with the walls' profile fields serialised even at their
+/// defaults (they are left out of a resolved scenario of glued walls, so
+/// that it reads as before profiles existed): the text that
+/// [`super::fields`] splices assignments into must hold every field.
+pub fn with_every_field<R>(f: impl FnOnce() -> R) -> R {
+    EVERY_FIELD.with(|c| c.set(true));
+    let r = f();
+    EVERY_FIELD.with(|c| c.set(false));
+    r
+}
+
+fn every_field() -> bool {
+    EVERY_FIELD.with(|c| c.get())
+}
+
+fn skip_grains(p: &WallProfile) -> bool {
+    p.is_grains() && !every_field()
+}
+
+fn skip_none<T>(o: &Option<T>) -> bool {
+    o.is_none() && !every_field()
 }
 
 impl WallsSpec {

@@ -313,7 +313,9 @@ pub fn from_str(
     let combos = combinations(origin, file.combine, &vary)?;
     let labels = point_labels(&vary, &combos);
 
-    let base_text = base.resolved_ron();
+    // every field written out (the walls' profile fields too), so that any
+    // field can be set
+    let base_text = crate::scenario::fields::render(&base.scenario);
     // `set` is common to every point: apply it once
     let mut common = base_text;
     for s in &set {
