@@ -313,10 +313,23 @@ impl BenchReport {
 }
 
 /// The scenario with its cell widened K times: `cell.width × K` and
-/// `grains.count × K` (everything else unchanged), re-validated.
+/// `grains.count × K` (a polyline wall's period repeated K times,
+/// everything else unchanged), re-validated.
 pub fn widen(loaded: &LoadedScenario, k: usize) -> Result<LoadedScenario, GrainsError> {
     let mut l = loaded.clone();
+    let w0 = l.scenario.cell.width;
     l.scenario.cell.width *= k as f64;
+    // a polyline wall lists one period of the old width: repeat it
+    let walls = &mut l.scenario.walls;
+    for p in std::iter::once(&mut walls.profile).chain(walls.bottom_profile.as_mut()) {
+        if let crate::scenario::WallProfile::Polyline { points } = p {
+            // (a closing vertex written at x = width is the next period's first)
+            let one: Vec<(f64, f64)> = points.iter().filter(|q| q.0 < w0).copied().collect();
+            *points = (0..k)
+                .flat_map(|c| one.iter().map(move |q| (q.0 + c as f64 * w0, q.1)))
+                .collect();
+        }
+    }
     l.scenario.grains.count *= k;
     if k != 1 {
         l.scenario.name = format!("{}_x{}", l.scenario.name, k);

@@ -474,6 +474,31 @@ fn bad_profiles_get_positioned_errors() {
             "walls.profile.points[0]",
         ),
         (
+            "profile: Sinusoid(amplitude: 0.5, wavelength: 1e-9)",
+            "",
+            "walls.profile.wavelength",
+        ),
+        (
+            "profile: Sawtooth(amplitude: 0.5, wavelength: 1e-12)",
+            "",
+            "walls.profile.wavelength",
+        ),
+        (
+            "profile: Sinusoid(amplitude: 0.5, wavelength: 4.0, segments: 4000000000)",
+            "",
+            "walls.profile.segments",
+        ),
+        (
+            "profile: Sinusoid(amplitude: 1e300, wavelength: 4.0)",
+            "",
+            "walls.profile.amplitude",
+        ),
+        (
+            "profile: Polyline(points: [(0.0, 0.0), (4.0, 1e9)])",
+            "",
+            "walls.profile.points[1]",
+        ),
+        (
             "profile: Flat, profile_friction: Some(-0.1)",
             "",
             "walls.profile_friction",

@@ -35,11 +35,16 @@ impl SetError {
 /// The RON of a scenario with every default filled in (the text a field
 /// is set in, and a run folder's `scenario.ron`).
 pub fn render(s: &Scenario) -> String {
-    super::types::with_every_field(|| {
-        ron_options()
-            .to_string_pretty(s, ron::ser::PrettyConfig::default())
-            .expect("a scenario always serialises")
-    })
+    ron_options()
+        .to_string_pretty(s, ron::ser::PrettyConfig::default())
+        .expect("a scenario always serialises")
+}
+
+/// [`render`] with the fields a resolved scenario leaves out at their
+/// defaults (the walls' profile fields) written too: the text that
+/// assignments are spliced into, where every field must be found.
+pub fn render_every_field(s: &Scenario) -> String {
+    super::types::with_every_field(|| render(s))
 }
 
 /// The RON text of a value, as [`render`] writes it: the value of an
@@ -55,7 +60,7 @@ pub fn ron_value<T: Serialize + ?Sized>(v: &T) -> String {
 /// and render again (so that the next assignment finds every field filled
 /// in).
 pub fn set_field(text: &str, field: &str, value: &str) -> Result<String, SetError> {
-    Ok(render(&parse_set(text, field, value)?))
+    Ok(render_every_field(&parse_set(text, field, value)?))
 }
 
 fn parse_set(text: &str, field: &str, value: &str) -> Result<Scenario, SetError> {
@@ -74,10 +79,10 @@ pub fn with_fields<S: AsRef<str>>(
     assignments: &[(S, S)],
 ) -> Result<Scenario, (usize, SetError)> {
     let mut s = base.clone();
-    let mut text = render(base);
+    let mut text = render_every_field(base);
     for (k, (field, value)) in assignments.iter().enumerate() {
         s = parse_set(&text, field.as_ref(), value.as_ref()).map_err(|e| (k, e))?;
-        text = render(&s);
+        text = render_every_field(&s);
     }
     Ok(s)
 }

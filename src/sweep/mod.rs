@@ -315,7 +315,7 @@ pub fn from_str(
 
     // every field written out (the walls' profile fields too), so that any
     // field can be set
-    let base_text = crate::scenario::fields::render(&base.scenario);
+    let base_text = crate::scenario::fields::render_every_field(&base.scenario);
     // `set` is common to every point: apply it once
     let mut common = base_text;
     for s in &set {

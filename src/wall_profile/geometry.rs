@@ -68,6 +68,27 @@ fn finite_positive(field: &str, v: f64) -> Result<(), ProfileError> {
     }
 }
 
+/// The most segments a profile may have over the width (the candidate
+/// listing visits each for every grain near the wall).
+pub const MAX_SEGMENTS: usize = 100_000;
+
+/// The most vertices a polyline may list (its crossing check compares
+/// every pair of segments).
+pub const MAX_POLYLINE_POINTS: usize = 4096;
+
+/// An amplitude: finite, > 0, and at most the width (a taller wall is not
+/// a rough wall but a channel).
+fn amplitude_ok(a: f64, width: f64) -> Result<(), ProfileError> {
+    finite_positive("amplitude", a)?;
+    if a > width {
+        return Err((
+            "amplitude".into(),
+            format!("is {a}: at most the cell's width {width}"),
+        ));
+    }
+    Ok(())
+}
+
 /// The number of wavelengths in the width, if λ divides it.
 fn periods(wavelength: f64, width: f64) -> Result<usize, ProfileError> {
     finite_positive("wavelength", wavelength)?;
@@ -120,7 +141,7 @@ impl ProfileGeometry {
                 wavelength,
                 segments,
             } => {
-                finite_positive("amplitude", *amplitude)?;
+                amplitude_ok(*amplitude, width)?;
                 let m = periods(*wavelength, width)?;
                 if *segments < 4 {
                     return Err((
@@ -128,7 +149,20 @@ impl ProfileGeometry {
                         format!("must be at least 4 chords per wavelength, got {segments}"),
                     ));
                 }
-                let n = m * *segments as usize;
+                let n = m.saturating_mul(*segments as usize);
+                if n > MAX_SEGMENTS {
+                    return Err((
+                        if m > MAX_SEGMENTS / 4 {
+                            "wavelength"
+                        } else {
+                            "segments"
+                        }
+                        .into(),
+                        format!(
+                            "makes {m} wavelengths of {segments} chords, {n} segments: at most {MAX_SEGMENTS}"
+                        ),
+                    ));
+                }
                 (0..n)
                     .map(|j| {
                         let x = j as f64 * width / n as f64;
@@ -142,8 +176,17 @@ impl ProfileGeometry {
                 amplitude,
                 wavelength,
             } => {
-                finite_positive("amplitude", *amplitude)?;
+                amplitude_ok(*amplitude, width)?;
                 let m = periods(*wavelength, width)?;
+                if m.saturating_mul(2) > MAX_SEGMENTS {
+                    return Err((
+                        "wavelength".into(),
+                        format!(
+                            "makes {m} teeth, {} segments: at most {MAX_SEGMENTS}",
+                            m.saturating_mul(2)
+                        ),
+                    ));
+                }
                 let lam = width / m as f64;
                 (0..m)
                     .flat_map(|k| {
@@ -302,11 +345,29 @@ impl ProfileGeometry {
 /// least 2, no zero-length segment, each segment at most half the width
 /// wide, no fold-back and no crossing (with the neighbouring periods).
 fn polyline_points(points: &[(f64, f64)], width: f64) -> Result<Vec<DVec2>, ProfileError> {
+    if points.len() > MAX_POLYLINE_POINTS {
+        return Err((
+            "points".into(),
+            format!(
+                "lists {} vertices: at most {MAX_POLYLINE_POINTS} (a finer line is a Sinusoid)",
+                points.len()
+            ),
+        ));
+    }
     if let Some(k) = points
         .iter()
         .position(|p| !(p.0.is_finite() && p.1.is_finite()))
     {
         return Err((format!("points[{k}]"), "must be finite".into()));
+    }
+    if let Some(k) = points.iter().position(|p| p.1.abs() > width) {
+        return Err((
+            format!("points[{k}]"),
+            format!(
+                "has h = {}: heights are at most the cell's width {width} from the reference line",
+                points[k].1
+            ),
+        ));
     }
     let mut pts: Vec<DVec2> = points.iter().map(|p| DVec2::new(p.0, p.1)).collect();
     if pts.len() >= 2 {
