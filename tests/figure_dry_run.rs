@@ -139,7 +139,7 @@ fn quick_fig2_lists_the_runs_it_triggers_and_their_cpu_time() {
 }
 
 /// `--seeds 1` plans the first seed of every point only: fig3's full plan
-/// (25 points × 3 seeds) lists 25 runs, each the `_s0` run of the full
+/// (35 points × 3 seeds) lists 35 runs, each the `_s0` run of the full
 /// listing; `--seeds 0` is bad input (exit 2).
 #[test]
 fn seeds_option_keeps_the_first_seeds_only() {
@@ -168,8 +168,8 @@ fn seeds_option_keeps_the_first_seeds_only() {
     };
     let all = rows(&[]);
     let first = rows(&["--seeds", "1"]);
-    assert_eq!(all.len(), 75, "{all:?}");
-    assert_eq!(first.len(), 25, "{first:?}");
+    assert_eq!(all.len(), 105, "{all:?}");
+    assert_eq!(first.len(), 35, "{first:?}");
     let want: Vec<String> = all.iter().filter(|r| r.ends_with("_s0")).cloned().collect();
     assert_eq!(first, want);
     let o = Command::new(env!("CARGO_BIN_EXE_grains"))

@@ -281,11 +281,70 @@ fn fig4_soft_grains_are_intermittent() {
     assert!(ss > sh, "std of ⟨Γ̇⟩/γ̇: soft {ss} vs hard {sh}");
 }
 
+/// The rod micro-rheometer (issue 17): a plough run gives the rod's yield
+/// force, creep runs at two wall speeds and two pulls F < F_c. Checks: the
+/// rod creeps forward, faster when pulled harder, and in the mean the
+/// grains' drag balances the pull (Newton for a rod whose velocity does not
+/// grow: in the exploratory 600-grain runs of 2026-12-22 −⟨f_x⟩/F was
+/// 0.94–1.00 over 2 strain units, the sampled force fluctuating by O(F);
+/// 15 % allowed).
+#[test]
+fn rod_creeps_below_its_yield_force() {
+    let out = make(FigureName::Rod, &opts()).unwrap();
+    files_written(&out);
+    let n = &out.numbers;
+    eprintln!("rod: {:?}", n.rows);
+    let f_c = num(n, "F_c");
+    assert!(
+        f_c > 4.0,
+        "F_c = {f_c}: the quick pulls (1, 4) should be below yield"
+    );
+    let t = Table::read(&out.dir.join("rod.csv")).unwrap();
+    assert_eq!(t.len(), 4);
+    let (series, force, v, v_err, balance) = (
+        t.col("series").unwrap(),
+        t.col("F").unwrap(),
+        t.col("v").unwrap(),
+        t.col("v_err").unwrap(),
+        t.col("drag_balance").unwrap(),
+    );
+    for g in [0.0, 1.0] {
+        let of: Vec<usize> = (0..t.len()).filter(|&k| series[k] == g).collect();
+        assert_eq!(of.len(), 2);
+        let (lo, hi) = if force[of[0]] < force[of[1]] {
+            (of[0], of[1])
+        } else {
+            (of[1], of[0])
+        };
+        assert!(
+            v[hi] > 2.0 * v_err[hi],
+            "series {g}: v = {} ± {}",
+            v[hi],
+            v_err[hi]
+        );
+        assert!(
+            v[hi] > v[lo],
+            "series {g}: v(F={}) = {} <= v(F={}) = {}",
+            force[hi],
+            v[hi],
+            force[lo],
+            v[lo]
+        );
+    }
+    for k in 0..t.len() {
+        assert!(
+            (balance[k] - 1.0).abs() < 0.15,
+            "run {k}: drag/pull = {}",
+            balance[k]
+        );
+    }
+}
+
 #[test]
 fn every_point_set_loads_in_both_modes() {
     use grains::figure::plan::Plan;
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/figures");
-    for name in ["calibration", "ell", "fig1", "fig2", "fig3", "fig4"] {
+    for name in ["calibration", "ell", "fig1", "fig2", "fig3", "fig4", "rod"] {
         let path = dir.join(format!("{name}.ron"));
         let (p, src) = Plan::load(&path).unwrap();
         assert_eq!(p.figure, name);

@@ -158,9 +158,9 @@ fn zip_expansion_and_no_vary() {
     assert_eq!(sw.points[0].label, "base");
     assert_eq!(sw.points[0].scenario.scenario.walls.speed, 2.5);
 
-    // the built-in default when there is no base
+    // the built-in default (scenarios/default.ron, 600 grains) when there is no base
     let sw = expand(r#"(vary: [("walls.speed", [0.25])])"#).unwrap();
-    assert_eq!(sw.points[0].scenario.scenario.grains.count, 2000);
+    assert_eq!(sw.points[0].scenario.scenario.grains.count, 600);
     assert_eq!(sw.points[0].scenario.scenario.walls.speed, 0.25);
 }
 

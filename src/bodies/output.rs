@@ -3,7 +3,8 @@
 //! - `bodies.csv`: one row per body every `every` steps (the time
 //!   series' interval when the scenario has one, else 200): its centre of
 //!   mass, angle, velocities, the grains' contact force and torque on it,
-//!   and its contacts;
+//!   its contacts, and its height above the cell centre `z_rel` (midway
+//!   between the walls' centre lines, as the profiles' z);
 //! - with the `Snapshots` observable, at each of its frames,
 //!   `snapshots/bodies_STEP.vtk`: the bodies' outlines as a legacy VTK
 //!   PolyData file (one closed polyline per part, curves as 16 chords per
@@ -20,8 +21,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 const HEADER: &str =
-    "step,time,body,name,x,z,angle,vx,vz,omega,fx_contact,fz_contact,torque_contact,contacts";
-const UNITS: &str = "# rigid bodies, one row per body per sample: centre of mass, angle, velocities, the grains' contact force and torque on the body, its grain contacts\n# units: -, d*sqrt(rho/P), -, -, d, d, rad, sqrt(P/rho), sqrt(P/rho), sqrt(P/rho)/d, P*d, P*d, P*d^2, -";
+    "step,time,body,name,x,z,angle,vx,vz,omega,fx_contact,fz_contact,torque_contact,contacts,z_rel";
+const UNITS: &str = "# rigid bodies, one row per body per sample: centre of mass, angle, velocities, the grains' contact force and torque on the body, its grain contacts, z less the cell centre's (midway between the walls' centre lines)\n# units: -, d*sqrt(rho/P), -, -, d, d, rad, sqrt(P/rho), sqrt(P/rho), sqrt(P/rho)/d, P*d, P*d, P*d^2, -, d";
 
 /// The bodies' log (a resource; its file's length is checkpointed).
 #[derive(Resource, serde::Serialize, serde::Deserialize)]
@@ -134,6 +135,7 @@ pub fn body_log_system(
     clock: Res<Clock>,
     contacts: Res<BodyContacts>,
     bodies: Query<(&Body, &BodyState)>,
+    walls: Query<&crate::walls::WallBody>,
 ) {
     let step = clock.step;
     let row = step.is_multiple_of(log.every);
@@ -144,6 +146,12 @@ pub fn body_log_system(
     let mut v: Vec<(&Body, &BodyState)> = bodies.iter().collect();
     v.sort_by_key(|(b, _)| b.index);
     if row && let Some(f) = log.file.as_mut() {
+        let zs: Vec<f64> = walls.iter().map(|w| w.z).collect();
+        let centre = if zs.len() == 2 {
+            0.5 * (zs[0] + zs[1])
+        } else {
+            0.0
+        };
         for (b, s) in &v {
             let touching: usize = contacts.colliders[b.colliders.clone()]
                 .iter()
@@ -169,6 +177,7 @@ pub fn body_log_system(
                 format!("{:.10e}", s.contact_force.y),
                 format!("{:.10e}", s.contact_torque),
                 format!("{touching}"),
+                format!("{:.10e}", s.pos.y - centre),
             ]);
         }
     }

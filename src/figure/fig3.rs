@@ -369,7 +369,10 @@ fn intercept_spread(
 /// The spread `exp(max a − min a)` of the intercepts of
 /// y = a_c + s x fitted to `pts` = (series c < ng, x, y, σ_y) with one slope
 /// for all series, its error and the points used.
-fn common_slope_spread(pts: &[(usize, f64, f64, f64)], ng: usize) -> Option<(f64, f64, usize)> {
+pub(crate) fn common_slope_spread(
+    pts: &[(usize, f64, f64, f64)],
+    ng: usize,
+) -> Option<(f64, f64, usize)> {
     if ng < 2 {
         return None;
     }

@@ -16,7 +16,9 @@
 //! them in its output tree makes those figures first, in the same tree;
 //! with `--calibration DIR` they are read from the tree `DIR` instead
 //! (an error if missing there). `fig1`, `ell`, `fig2` and `fig3` need μ_c;
-//! `fig2` and `fig3` also need ν; `calibration` and `fig4` need nothing.
+//! `fig2` and `fig3` also need ν; `calibration` and `fig4` need nothing;
+//! `rod` uses μ_c and ν when the tree has them (its theory line) and is
+//! made without them otherwise.
 //!
 //! Seeds: a point set with `seeds: n` runs every point n times; the figure
 //! is analysed per seed ([`per_seed`]) and `NAME_numbers.csv` holds, for
@@ -33,6 +35,7 @@ pub mod fig2;
 pub mod fig3;
 pub mod fig4;
 pub mod plan;
+pub mod rod;
 pub mod runner;
 
 use crate::error::GrainsError;
@@ -57,6 +60,8 @@ pub enum FigureName {
     Fig4,
     /// Simple-shear calibration of μ(I), φ(I), Z(I), frictional and frictionless.
     Calibration,
+    /// The rod micro-rheometer: creep velocity against F/F_c at three wall speeds.
+    Rod,
 }
 
 impl FigureName {
@@ -69,6 +74,7 @@ impl FigureName {
             FigureName::Fig3 => "fig3",
             FigureName::Fig4 => "fig4",
             FigureName::Calibration => "calibration",
+            FigureName::Rod => "rod",
         }
     }
 }
@@ -88,7 +94,9 @@ pub enum FigureChoice {
     Fig4,
     /// Simple-shear calibration of μ(I), φ(I), Z(I), frictional and frictionless.
     Calibration,
-    /// Every figure, dependencies first: calibration, ell, fig1, fig2, fig3, fig4.
+    /// The rod micro-rheometer: creep velocity against F/F_c at three wall speeds.
+    Rod,
+    /// Every figure, dependencies first: calibration, ell, fig1, fig2, fig3, fig4, rod.
     All,
 }
 
@@ -97,13 +105,14 @@ impl FigureChoice {
     pub fn figures(self) -> Vec<FigureName> {
         use FigureName::*;
         match self {
-            FigureChoice::All => vec![Calibration, Ell, Fig1, Fig2, Fig3, Fig4],
+            FigureChoice::All => vec![Calibration, Ell, Fig1, Fig2, Fig3, Fig4, Rod],
             FigureChoice::Fig1 => vec![Fig1],
             FigureChoice::Ell => vec![Ell],
             FigureChoice::Fig2 => vec![Fig2],
             FigureChoice::Fig3 => vec![Fig3],
             FigureChoice::Fig4 => vec![Fig4],
             FigureChoice::Calibration => vec![Calibration],
+            FigureChoice::Rod => vec![Rod],
         }
     }
 }
@@ -114,7 +123,8 @@ pub fn dependencies(name: FigureName) -> Vec<(FigureName, &'static str)> {
     match name {
         Fig1 | Ell => vec![(Calibration, "mu_c_frictional")],
         Fig2 | Fig3 => vec![(Calibration, "mu_c_frictional"), (Ell, "nu_used")],
-        Fig4 | Calibration => vec![],
+        // the rod figure draws its theory line only when the tree has these
+        Fig4 | Calibration | Rod => vec![],
     }
 }
 
@@ -478,6 +488,7 @@ pub fn make(name: FigureName, opts: &FigureOptions) -> Result<FigureOutput, Grai
         FigureName::Fig2 => fig2::make(opts)?,
         FigureName::Fig3 => fig3::make(opts)?,
         FigureName::Fig4 => fig4::make(opts)?,
+        FigureName::Rod => rod::make(opts)?,
     };
     let cost: f64 = out.runs.iter().map(|r| r.wall_seconds).sum();
     let ps: f64 = out.runs.iter().map(|r| r.particle_steps).sum();

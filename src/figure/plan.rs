@@ -65,6 +65,12 @@ pub struct Overrides {
     pub rheology_every: Option<u64>,
     /// `every` of the `ShearRateField` observable.
     pub gammadot_every: Option<u64>,
+    /// The x force F of every body pulled by a constant force
+    /// (`motion: Applied`), its z component 0.
+    pub body_force: Option<f64>,
+    /// The x velocity of every body moved at an imposed velocity
+    /// (`motion: Imposed`), its z component 0.
+    pub body_velocity: Option<f64>,
 }
 
 impl Overrides {
@@ -154,6 +160,46 @@ impl Overrides {
                 format!("the scenario `{}` has no MicroRheometer forcing", l.origin),
             ));
         }
+        let (mut found_force, mut found_vel) =
+            (self.body_force.is_none(), self.body_velocity.is_none());
+        for (i, b) in s.bodies.iter().enumerate() {
+            match b.motion {
+                crate::scenario::MotionSpec::Applied { .. } => {
+                    if let Some(v) = self.body_force {
+                        put(&format!("bodies[{i}].motion.force"), ron_value(&(v, 0.0)));
+                        found_force = true;
+                    }
+                }
+                crate::scenario::MotionSpec::Imposed { .. } => {
+                    if let Some(v) = self.body_velocity {
+                        put(
+                            &format!("bodies[{i}].motion.velocity"),
+                            ron_value(&(v, 0.0)),
+                        );
+                        found_vel = true;
+                    }
+                }
+                _ => {}
+            }
+        }
+        if !found_force {
+            return Err((
+                "body_force".into(),
+                format!(
+                    "the scenario `{}` has no body with `motion: Applied`",
+                    l.origin
+                ),
+            ));
+        }
+        if !found_vel {
+            return Err((
+                "body_velocity".into(),
+                format!(
+                    "the scenario `{}` has no body with `motion: Imposed`",
+                    l.origin
+                ),
+            ));
+        }
         let (mut found_rh, mut found_gd) =
             (self.rheology_every.is_none(), self.gammadot_every.is_none());
         for (i, o) in s.observables.iter().enumerate() {
@@ -207,7 +253,9 @@ impl Overrides {
             friction,
             seed,
             rheology_every,
-            gammadot_every
+            gammadot_every,
+            body_force,
+            body_velocity
         )
     }
 }
@@ -300,6 +348,18 @@ const BUILTIN: &[(&str, &str)] = &[
     (
         "figures/fig4.ron",
         include_str!("../../scenarios/figures/fig4.ron"),
+    ),
+    (
+        "figures/rod.ron",
+        include_str!("../../scenarios/figures/rod.ron"),
+    ),
+    (
+        "rod_creep.ron",
+        include_str!("../../scenarios/rod_creep.ron"),
+    ),
+    (
+        "rod_plough.ron",
+        include_str!("../../scenarios/rod_plough.ron"),
     ),
     (
         "calibration_simple_shear.ron",
