@@ -282,14 +282,19 @@ fn fig4_soft_grains_are_intermittent() {
 }
 
 /// The rod micro-rheometer (issue 17): a plough run gives the rod's yield
-/// force, creep runs at two wall speeds and two pulls F < F_c. Checks: the
-/// rod creeps forward, faster when pulled harder, and in the mean the
-/// grains' drag balances the pull (Newton for a rod whose velocity does not
-/// grow: in the exploratory 600-grain runs of 2026-12-22 −⟨f_x⟩/F was
-/// 0.94–1.00 over 2 strain units, the sampled force fluctuating by O(F);
-/// 15 % allowed).
+/// force, creep runs at two wall speeds and two pulls F < F_c. What the
+/// full figure found (docs/reproduction.md, 2026-12-22, 32 runs): in a
+/// periodic cell the rods are a line force F/W, the walls carry it
+/// ((τ_bottom − τ_top) W / F = 0.98–1.03 at V = 0.5, F = 4), the cell
+/// splits into a flowing half and a plug, and the rod rides with the plug
+/// (lab velocity 0.99 V) without creeping through its layer (|v| =
+/// 0.0045 ± 0.0018 relative to the mean flow at its height). Checks, each
+/// from those runs: F_c > 4 (full 7.7 ± 0.1, quick 6.8), the grains' drag
+/// balances the pull within 15 % (sampled force fluctuating by O(F); full
+/// 0.94–1.03), and at V = 0.5, F = 4: the wall balance within 0.15 of 1,
+/// v_lab > 0.8 V and above v_lab at F = 1 by 2 errors, |v| < 0.05 V.
 #[test]
-fn rod_creeps_below_its_yield_force() {
+fn rod_is_carried_by_the_plug_its_pull_makes() {
     let out = make(FigureName::Rod, &opts()).unwrap();
     files_written(&out);
     let n = &out.numbers;
@@ -301,36 +306,10 @@ fn rod_creeps_below_its_yield_force() {
     );
     let t = Table::read(&out.dir.join("rod.csv")).unwrap();
     assert_eq!(t.len(), 4);
-    let (series, force, v, v_err, balance) = (
-        t.col("series").unwrap(),
-        t.col("F").unwrap(),
-        t.col("v").unwrap(),
-        t.col("v_err").unwrap(),
-        t.col("drag_balance").unwrap(),
-    );
-    for g in [0.0, 1.0] {
-        let of: Vec<usize> = (0..t.len()).filter(|&k| series[k] == g).collect();
-        assert_eq!(of.len(), 2);
-        let (lo, hi) = if force[of[0]] < force[of[1]] {
-            (of[0], of[1])
-        } else {
-            (of[1], of[0])
-        };
-        assert!(
-            v[hi] > 2.0 * v_err[hi],
-            "series {g}: v = {} ± {}",
-            v[hi],
-            v_err[hi]
-        );
-        assert!(
-            v[hi] > v[lo],
-            "series {g}: v(F={}) = {} <= v(F={}) = {}",
-            force[hi],
-            v[hi],
-            force[lo],
-            v[lo]
-        );
-    }
+    let col = |c: &str| t.col(c).unwrap();
+    let (series, force, speed) = (col("series"), col("F"), col("speed"));
+    let (v, v_lab, v_lab_err) = (col("v"), col("v_lab"), col("v_lab_err"));
+    let (balance, walls) = (col("drag_balance"), col("wall_balance"));
     for k in 0..t.len() {
         assert!(
             (balance[k] - 1.0).abs() < 0.15,
@@ -338,6 +317,33 @@ fn rod_creeps_below_its_yield_force() {
             balance[k]
         );
     }
+    let of: Vec<usize> = (0..t.len()).filter(|&k| series[k] == 0.0).collect();
+    assert_eq!(of.len(), 2);
+    let (lo, hi) = if force[of[0]] < force[of[1]] {
+        (of[0], of[1])
+    } else {
+        (of[1], of[0])
+    };
+    assert_eq!((speed[hi], force[hi], force[lo]), (0.5, 4.0, 1.0));
+    assert!(
+        (walls[hi] - 1.0).abs() < 0.15,
+        "(tau_bottom - tau_top) W / F = {}",
+        walls[hi]
+    );
+    assert!(
+        v_lab[hi] > 0.8 * speed[hi]
+            && v_lab[hi] > v_lab[lo] + 2.0 * v_lab_err[hi].hypot(v_lab_err[lo]),
+        "v_lab(F=4) = {} ± {}, v_lab(F=1) = {} ± {}",
+        v_lab[hi],
+        v_lab_err[hi],
+        v_lab[lo],
+        v_lab_err[lo]
+    );
+    assert!(
+        v[hi].abs() < 0.05 * speed[hi],
+        "creep through its layer v = {}",
+        v[hi]
+    );
 }
 
 #[test]

@@ -206,6 +206,32 @@ pub struct CreepRun {
     pub h_b: f64,
     /// Half width of the rod.
     pub h_m: f64,
+    /// The rod's velocity in the lab frame (no flow subtracted).
+    pub v_lab: Val,
+    /// The walls' mean shear stress over the measurement (meta.json), bottom and top.
+    pub tau_walls: (f64, f64),
+    /// (τ_bottom − τ_top) W / F: 1 when the walls carry the pull (the
+    /// periodic rods are a line force F/W, which the cell's stress jumps by).
+    pub wall_balance: f64,
+}
+
+/// The walls' mean shear stress (bottom, top) over a run's measurement,
+/// from `meta.json`'s `walls.measure` (NaN where the run has none).
+pub fn wall_shear(dir: &Path) -> Result<(f64, f64), GrainsError> {
+    let p = dir.join("meta.json");
+    let io = |m: String| GrainsError::Io {
+        message: m,
+        path: p.display().to_string(),
+    };
+    let text = std::fs::read_to_string(&p).map_err(|e| io(format!("cannot read: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| io(format!("cannot parse: {e}")))?;
+    let tau = |w: &str| {
+        v["walls"]["measure"][w]["tau_mean"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    };
+    Ok((tau("bottom"), tau("top")))
 }
 
 /// Analyse one creep run with μ_c.
@@ -233,6 +259,8 @@ fn analyse_creep(r: &PlannedRun, dir: &Path, mu_c: f64) -> Result<CreepRun, Grai
         tr.z.iter().sum::<f64>() / tr.z.len() as f64
     };
     let h_m = half_width(s);
+    let v_lab = creep_velocity(&tr, s.cell.width, &|_| 0.0, BLOCKS);
+    let tau_walls = wall_shear(dir)?;
     Ok(CreepRun {
         series: r.def.tags.get("v").copied().unwrap_or(0.0) as i64,
         speed: s.walls.speed,
@@ -244,6 +272,9 @@ fn analyse_creep(r: &PlannedRun, dir: &Path, mu_c: f64) -> Result<CreepRun, Grai
         gammadot_b: a.gammadot_b,
         h_b: 0.5 * (a.z_b[1] - a.z_b[0]) - h_m,
         h_m,
+        v_lab,
+        tau_walls,
+        wall_balance: (tau_walls.0 - tau_walls.1) * s.cell.width / force,
     })
 }
 
@@ -317,7 +348,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
         let csv = dir.join("rod.csv");
         write_columns(
             &csv,
-            "rod runs: force F and F_c in P_w d, v (creep velocity, relative to the mean flow at the rod's height) in sqrt(P/rho), gammadot_b in sqrt(P/rho)/d, z_mean and H_b in d; v_theory = 2 H_m gammadot_m of the step solution with Y_m = F/F_c",
+            "rod runs: force F and F_c in P_w d, v (creep velocity, relative to the mean flow at the rod's height) in sqrt(P/rho), gammadot_b in sqrt(P/rho)/d, z_mean and H_b in d; v_theory = 2 H_m gammadot_m of the step solution with Y_m = F/F_c; v_lab the rod's velocity in the lab frame; tau_bottom, tau_top the walls' mean shear stress (P_w); wall_balance = (tau_bottom - tau_top) W / F",
             &[
                 "series",
                 "speed",
@@ -333,6 +364,12 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 "gammadot_b",
                 "H_b",
                 "v_theory",
+                "v_lab",
+                "v_lab_err",
+                "v_lab_over_V",
+                "tau_bottom",
+                "tau_top",
+                "wall_balance",
             ],
             &cols,
         )?;
@@ -342,7 +379,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
             dir,
             FigureName::Rod,
             &panels,
-            (2, (1400, 560)),
+            (3, (2100, 560)),
             vec![csv],
             numbers,
             outcomes,
@@ -352,7 +389,7 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
 
 /// The table of `rod.csv`, one column per header entry.
 fn columns(creep: &[CreepRun], pred: &[f64], f_c: f64) -> Vec<Vec<f64>> {
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 14];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 20];
     for (c, p) in creep.iter().zip(pred) {
         for (k, v) in [
             c.series as f64,
@@ -369,6 +406,12 @@ fn columns(creep: &[CreepRun], pred: &[f64], f_c: f64) -> Vec<Vec<f64>> {
             c.gammadot_b,
             c.h_b,
             *p,
+            c.v_lab.v,
+            c.v_lab.e,
+            c.v_lab.v / c.speed,
+            c.tau_walls.0,
+            c.tau_walls.1,
+            c.wall_balance,
         ]
         .into_iter()
         .enumerate()
@@ -420,6 +463,18 @@ fn put_numbers(creep: &[CreepRun], pred: &[f64], f_c: f64, numbers: &mut Numbers
             mean(&|c| c.drag_balance),
             0.0,
             "mean -<fx_contact>/F (1: the drag balances the pull)",
+        );
+        numbers.put(
+            &format!("v{g}_lab_over_V"),
+            mean(&|c| c.v_lab.v / c.speed),
+            0.0,
+            "mean of the rod's lab-frame velocity over the top wall's speed (1: carried with the top wall)",
+        );
+        numbers.put(
+            &format!("v{g}_wall_balance"),
+            mean(&|c| c.wall_balance),
+            0.0,
+            "mean (tau_bottom - tau_top) W / F (1: the walls carry the pull in a steady state)",
         );
     }
     // ln(v/γ̇_b) = a_series + s (1 − F/F_c) over the runs that moved forward
@@ -500,7 +555,8 @@ fn put_numbers(creep: &[CreepRun], pred: &[f64], f_c: f64, numbers: &mut Numbers
     }
 }
 
-/// Panels (a) v/γ̇_b and (b) v against F/F_c, with the theory in (a).
+/// Panels (a) v/γ̇_b and (b) v against F/F_c, with the theory in (a);
+/// (c) the lab-frame velocity over V.
 fn panels(creep: &[CreepRun], pred: &[f64], f_c: f64) -> Vec<PanelKind> {
     let mut pa = Panel {
         title: "(a) rod creep v/(γdot_b d): proportional to γdot_b".into(),
@@ -516,7 +572,22 @@ fn panels(creep: &[CreepRun], pred: &[f64], f_c: f64) -> Vec<PanelKind> {
         log_y: true,
         ..Default::default()
     };
+    let mut pc = Panel {
+        title: "(c) the rod's lab velocity: carried by the flow".into(),
+        xlabel: "F / F_c".into(),
+        ylabel: "v_lab / V".into(),
+        ..Default::default()
+    };
     for (c, g) in series_of(creep).into_iter().enumerate() {
+        let mut all: Vec<&CreepRun> = creep.iter().filter(|r| r.series == g).collect();
+        all.sort_by(|a, b| a.force.total_cmp(&b.force));
+        pc.series.push(Series::points(
+            &format!("V = {}", all.first().map_or(f64::NAN, |r| r.speed)),
+            all.iter().map(|r| r.force / f_c).collect(),
+            all.iter().map(|r| r.v_lab.v / r.speed).collect(),
+            Some(all.iter().map(|r| r.v_lab.e / r.speed).collect()),
+            c,
+        ));
         let mut of: Vec<(&CreepRun, f64)> = creep
             .iter()
             .zip(pred)
@@ -552,7 +623,11 @@ fn panels(creep: &[CreepRun], pred: &[f64], f_c: f64) -> Vec<PanelKind> {
             c,
         ));
     }
-    vec![PanelKind::Plot(pa), PanelKind::Plot(pb)]
+    vec![
+        PanelKind::Plot(pa),
+        PanelKind::Plot(pb),
+        PanelKind::Plot(pc),
+    ]
 }
 
 #[cfg(test)]
