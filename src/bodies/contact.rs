@@ -29,7 +29,7 @@ use super::{Body, BodyState};
 use crate::broad_phase::{NeighborList, OPEN, PairForce, SLIDING, STICKING};
 use crate::clock::Clock;
 use crate::contact::ContactModel;
-use crate::contact::laws::{NormalLaw, PairGeometry, TangentialLaw, tangential_force};
+use crate::contact::laws::{NormalLaw, PairGeometry, TangentialLaw};
 use crate::store::GrainStore;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
@@ -226,25 +226,18 @@ pub fn body_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool>(
                 let v_body = s.vel_pred + s.omega_pred * p.perp();
                 let v_grain = st.vel_pred[k] - st.omega_pred[k] * r * n.perp();
                 let vrel = v_body - v_grain;
-                let vn = vrel.dot(n);
-                let fn_mag = laws.normal.force(&pc.0, t.delta, vn);
                 // the force on the body (the kernel's first body of a pair)
-                let mut f = -fn_mag * n;
-                let mut cc = 0.0;
-                let mut state = STICKING;
-                let mut kt = 0.0;
-                if T::FRICTION {
-                    let vt = vrel - vn * n;
-                    let tl = &laws.tangential;
-                    kt = tl.stiffness(&pc.1, t.delta);
-                    let (ft, sliding, _lost) =
-                        tangential_force(&mut c.hist[q], n, vt, dt, kt, tl.friction(), fn_mag);
-                    f += ft;
-                    cc = n.perp_dot(ft);
-                    if sliding {
-                        state = SLIDING;
-                    }
-                }
+                let sf = laws.surface_force(
+                    &pc,
+                    t.delta,
+                    n,
+                    vrel,
+                    &mut c.hist[q],
+                    dt,
+                    laws.tangential.friction(),
+                );
+                let (f, cc, kt) = (sf.f, sf.c, sf.kt);
+                let state = if sf.sliding { SLIDING } else { STICKING };
                 let on_grain = PairForce { f: -f, t: r * cc };
                 st.force[k] += on_grain.f;
                 st.torque[k] += on_grain.t;

@@ -19,7 +19,7 @@ use super::WallProfiles;
 use crate::broad_phase::{NeighborList, OPEN, PairForce, SLIDING, STICKING};
 use crate::clock::Clock;
 use crate::contact::ContactModel;
-use crate::contact::laws::{NormalLaw, PairGeometry, TangentialLaw, tangential_force};
+use crate::contact::laws::{NormalLaw, PairGeometry, TangentialLaw};
 use crate::store::GrainStore;
 use crate::walls::WallBody;
 use bevy_ecs::prelude::*;
@@ -221,24 +221,10 @@ pub fn profile_contact_system<N: NormalLaw, T: TangentialLaw, const ENERGY: bool
             });
             let v_grain = st.vel_pred[k] - st.omega_pred[k] * r * n.perp();
             let vrel = v_wall - v_grain;
-            let vn = vrel.dot(n);
-            let fn_mag = laws.normal.force(&pg.0, t.delta, vn);
             // the force on the wall
-            let mut f = -fn_mag * n;
-            let mut cc = 0.0;
-            let mut state = STICKING;
-            let mut kt = 0.0;
-            if T::FRICTION {
-                let vt = vrel - vn * n;
-                kt = laws.tangential.stiffness(&pg.1, t.delta);
-                let (ft, sliding, _lost) =
-                    tangential_force(&mut pairs.hist[q], n, vt, dt, kt, mu, fn_mag);
-                f += ft;
-                cc = n.perp_dot(ft);
-                if sliding {
-                    state = SLIDING;
-                }
-            }
+            let sf = laws.surface_force(&pg, t.delta, n, vrel, &mut pairs.hist[q], dt, mu);
+            let (f, cc, kt) = (sf.f, sf.c, sf.kt);
+            let state = if sf.sliding { SLIDING } else { STICKING };
             let on_grain = PairForce { f: -f, t: r * cc };
             st.force[k] += on_grain.f;
             st.torque[k] += on_grain.t;

@@ -31,6 +31,7 @@ pub use linear::LinearDashpot;
 pub use mindlin::Mindlin;
 
 use crate::scenario::ContactSpec;
+use glam::DVec2;
 
 /// What a law needs to know of a pair to derive its constants: effective
 /// mass and radius (a glued wall grain counts as infinitely heavy, with its
@@ -109,7 +110,58 @@ pub struct Laws<N, T> {
     pub tangential: T,
 }
 
+/// One surface contact's force from [`Laws::surface_force`].
+#[derive(Debug, Clone, Copy)]
+pub struct SurfaceForce {
+    /// The force on the contact's first body (the surface: a rigid body or
+    /// a profiled wall), whose velocity relative to the grain was given.
+    pub f: DVec2,
+    /// The torque coefficient n × f_t (the grain's torque is −r times it).
+    pub c: f64,
+    /// Whether the tangential spring slid (Coulomb cap reached).
+    pub sliding: bool,
+    /// The tangential stiffness at this overlap (0 without friction).
+    pub kt: f64,
+}
+
 impl<N: NormalLaw, T: TangentialLaw> Laws<N, T> {
+    /// The force of a grain–surface contact (grain–body, grain–profiled
+    /// wall): the normal law at overlap `delta` and normal velocity
+    /// `vrel · n`, then the tangential spring `hist` with friction `mu`.
+    /// `vrel` is the surface's velocity less the grain's at the contact, `n`
+    /// points from the surface to the grain. The disk–disk kernel keeps its
+    /// own copy of these lines (its energy accounting and its hot loop).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn surface_force(
+        &self,
+        pc: &(N::Pair, T::Pair),
+        delta: f64,
+        n: DVec2,
+        vrel: DVec2,
+        hist: &mut DVec2,
+        dt: f64,
+        mu: f64,
+    ) -> SurfaceForce {
+        let vn = vrel.dot(n);
+        let fn_mag = self.normal.force(&pc.0, delta, vn);
+        let mut out = SurfaceForce {
+            f: -fn_mag * n,
+            c: 0.0,
+            sliding: false,
+            kt: 0.0,
+        };
+        if T::FRICTION {
+            let vt = vrel - vn * n;
+            out.kt = self.tangential.stiffness(&pc.1, delta);
+            let (ft, sliding, _lost) = tangential_force(hist, n, vt, dt, out.kt, mu, fn_mag);
+            out.f += ft;
+            out.c = n.perp_dot(ft);
+            out.sliding = sliding;
+        }
+        out
+    }
+
     /// Both laws' constants of a pair.
     #[inline(always)]
     pub fn pair(&self, g: PairGeometry) -> (N::Pair, T::Pair) {
