@@ -31,8 +31,10 @@ use std::path::Path;
 pub const MAGIC: &[u8; 8] = b"GRAINSCK";
 /// Version of the file layout and of the header; bumped on any change
 /// (3: the neighbour list's pairs no longer hold the linear law's dashpot,
-/// which the contact model derives).
-pub const FORMAT_VERSION: u32 = 3;
+/// which the contact model derives; 4: the disk–disk tangential springs
+/// are scalars along each pair's tangent, not vectors). An older file is
+/// refused with its format number, not converted.
+pub const FORMAT_VERSION: u32 = 4;
 /// The checkpoint's file name in a run folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 

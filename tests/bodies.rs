@@ -671,10 +671,15 @@ fn fnv(b: &[u8]) -> u64 {
 
 /// A scene without bodies runs exactly as before bodies existed: the
 /// files of [`NO_BODIES`] stopped at step 4000 hash to what grains wrote
-/// at commit fa1ddb4 (`grains run FILE --max-steps 4000 --no-cache
-/// --threads 1`, FILE holding that text): the series, the profiles and the
-/// frame of step 4000, whose VTK arrays hold every bit of every position
-/// and velocity. No body plugin is scheduled.
+/// (`grains run FILE --max-steps 4000 --no-cache --threads 1`, FILE
+/// holding that text): the series, the profiles and the frame of step
+/// 4000, whose VTK arrays hold every bit of every position and velocity.
+/// No body plugin is scheduled. The reference was commit fa1ddb4's files
+/// until the disk–disk kernel kept the tangential spring as a scalar along
+/// the tangent (2026-12-22, `docs/performance.md`): the same contact model,
+/// with different rounding, so the trajectories differ in their last bits
+/// and the hashes are since those of that commit's kernel (the profiles,
+/// empty before the measurement, are unchanged).
 #[test]
 fn a_scene_without_bodies_is_bit_identical() {
     let l = LoadedScenario::from_str(NO_BODIES, "no_bodies_reference.ron").unwrap();
@@ -684,10 +689,10 @@ fn a_scene_without_bodies_is_bit_identical() {
     assert!(!sim.systems.iter().any(|s| s.system.contains("body")));
     sim.run_to_step(Some(&d), 4000).unwrap();
     for (f, h) in [
-        ("timeseries.csv", 0xa99c5a5f1f80ab5u64),
-        ("energy.csv", 0xeaf62f9d084a70bd),
+        ("timeseries.csv", 0x84ee2155f83e7c40u64),
+        ("energy.csv", 0x3ac28ddd27924731),
         ("profiles.csv", 0x837a71e042a92401),
-        ("snapshots/grains_0000004000.vtu", 0x4db1ca20f98f7596),
+        ("snapshots/grains_0000004000.vtu", 0xd98295c9aeb1e643),
     ] {
         let got = fnv(&std::fs::read(d.join(f)).unwrap());
         assert_eq!(got, h, "{f}: {got:#x} against the reference {h:#x}");

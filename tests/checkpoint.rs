@@ -331,13 +331,13 @@ fn restart_without_the_contact_history_diverges() {
         .resource::<grains::broad_phase::NeighborList>()
         .hist
         .iter()
-        .filter(|h| h.length() > 0.0)
+        .filter(|h| **h != 0.0)
         .count();
     assert!(springs > 0, "the packing has loaded tangential springs");
     c.world
         .resource_mut::<grains::broad_phase::NeighborList>()
         .hist
-        .fill(glam::DVec2::ZERO);
+        .fill(0.0);
     for s in [&mut a, &mut b, &mut c] {
         s.steps(500);
     }

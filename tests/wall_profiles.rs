@@ -60,12 +60,16 @@ const GRAINS_REF: &str = r#"(
 )"#;
 
 /// `Grains` (the default) runs exactly main's code: the files of
-/// [`GRAINS_REF`] stopped at step 4000 hash to what main (aca92e6) wrote
+/// [`GRAINS_REF`] stopped at step 4000 hash to what main wrote
 /// (`grains run FILE --max-steps 4000 --no-cache --threads 1`, FILE holding
 /// that text): the series, the profiles and the frame of step 4000, whose
 /// VTK arrays hold every bit of every position and velocity; the resolved
 /// scenario is main's too (no profile field written). No profile plugin or
-/// system is scheduled.
+/// system is scheduled. The reference was main at aca92e6 until the
+/// disk–disk kernel kept the tangential spring as a scalar along the
+/// tangent (2026-12-22, `docs/performance.md`): the same contact model with
+/// different rounding, so the trajectories differ in their last bits and
+/// the hashes (all but the scenario's) are since those of that kernel.
 #[test]
 fn glued_grain_walls_are_bit_identical_to_main() {
     let l = load(GRAINS_REF, "grains_walls_reference.ron");
@@ -80,10 +84,10 @@ fn glued_grain_walls_are_bit_identical_to_main() {
     sim.run_to_step(Some(&d), 4000).unwrap();
     for (f, h) in [
         ("scenario.ron", 0x3881f9291f826ed8u64),
-        ("timeseries.csv", 0xe7925e08c2306ecf),
-        ("energy.csv", 0x8e77b3ecf6701636),
-        ("profiles.csv", 0xc506c687280b5382),
-        ("snapshots/grains_0000004000.vtu", 0x7f0f8fd9d6a1a6c3),
+        ("timeseries.csv", 0xc3dc15fa96f81b50),
+        ("energy.csv", 0xb4c1346b27ff4ecd),
+        ("profiles.csv", 0xbaeabc9231985724),
+        ("snapshots/grains_0000004000.vtu", 0x32e49b8abb756d63),
     ] {
         let got = fnv(&std::fs::read(d.join(f)).unwrap());
         eprintln!("{f}: {got:#x}");

@@ -44,7 +44,7 @@ struct Carry {
     row: Vec<u32>,
     j: Vec<u32>,
     state: Vec<u8>,
-    hist: Vec<DVec2>,
+    hist: Vec<f64>,
 }
 
 /// The neighbour list and everything aligned with it.
@@ -61,8 +61,11 @@ pub struct NeighborList {
     pub keep_history: bool,
     /// Candidate pairs, sorted by `i`.
     pub pairs: Vec<Pair>,
-    /// Tangential spring elongation of each pair (frictional law only).
-    pub hist: Vec<DVec2>,
+    /// Tangential spring elongation of each pair (frictional law only),
+    /// along the pair's tangent `perp(n)`, `n` the unit vector from `i` to
+    /// `j`: the spring is `hist[k] perp(n)` (see
+    /// [`crate::contact::laws::tangential_spring`]).
+    pub hist: Vec<f64>,
     /// Force of each pair this step.
     pub out: Vec<PairForce>,
     /// Contact state of each pair: [`OPEN`], [`STICKING`] or [`SLIDING`].
@@ -191,24 +194,22 @@ impl NeighborList {
         self.state.resize(np, OPEN);
         self.hist.clear();
         if self.keep_history {
-            self.hist.resize(np, DVec2::ZERO);
+            self.hist.resize(np, 0.0);
         }
         // carry each surviving contact's state and history over (its force
         // is written by the next kernel before anything reads it)
         if let Some(c) = &carry {
             for (k, p) in self.pairs.iter().enumerate() {
                 let (oa, ob) = (perm[p.i as usize] as usize, perm[p.j as usize] as usize);
-                let (lo, hi, sign) = if oa < ob {
-                    (oa, ob, 1.0)
-                } else {
-                    (ob, oa, -1.0)
-                };
+                // a pair whose slots swapped keeps its spring's scalar: the
+                // spring vector and the tangent both change sign
+                let (lo, hi) = if oa < ob { (oa, ob) } else { (ob, oa) };
                 let (s, e) = (c.row[lo] as usize, c.row[lo + 1] as usize);
                 for q in s..e {
                     if c.j[q] as usize == hi {
                         self.state[k] = c.state[q];
                         if self.keep_history && !c.hist.is_empty() {
-                            self.hist[k] = sign * c.hist[q];
+                            self.hist[k] = c.hist[q];
                         }
                         break;
                     }

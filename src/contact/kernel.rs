@@ -9,7 +9,7 @@
 //! order. The sums are therefore formed in the same fixed order for any
 //! thread count, and the result is bit-identical.
 
-use super::laws::{Laws, NormalLaw, PairGeometry, TangentialLaw, tangential_force};
+use super::laws::{Laws, NormalLaw, PairGeometry, TangentialLaw, tangential_spring};
 use crate::broad_phase::{NeighborList, OPEN, Pair, PairForce, SLIDING, STICKING};
 use crate::clock::Clock;
 use crate::store::{FREE, GrainStore};
@@ -256,7 +256,8 @@ fn touching_pairs<const LE: bool>(
 struct PairOut<'a> {
     out: &'a mut PairForce,
     state: &'a mut u8,
-    hist: &'a mut DVec2,
+    /// The spring along the tangent `perp(n)` (see [`tangential_spring`]).
+    hist: &'a mut f64,
 }
 
 /// What every pair's kernel reads: the grains, the laws and the step.
@@ -289,23 +290,26 @@ fn contact_kernel<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: 
     let dist = t.r2.sqrt();
     let n = t.d / dist;
     let delta = rs - dist;
-    let mut vrel =
-        st.vel_pred[i] - st.vel_pred[j] + (st.omega_pred[i] * ri + st.omega_pred[j] * rj) * perp(n);
+    // v_rel = dv + w perp(n): its normal part is dv·n (perp(n)·n is exactly
+    // 0), its tangential part along perp(n) is dv·perp(n) + w
+    let mut dv = st.vel_pred[i] - st.vel_pred[j];
     if LE {
-        vrel.x -= t.dv_le;
+        dv.x -= t.dv_le;
     }
-    let vn = vrel.dot(n);
+    let vn = dv.dot(n);
     let fn_mag = cx.laws.normal.force(&pc.0, delta, vn);
     let mut f = -fn_mag * n;
     let (mut c, mut new_state) = (0.0, STICKING);
     let mut kt = 0.0;
     if T::FRICTION {
-        let vt = vrel - vn * n;
+        let tn = perp(n);
+        let vt = dv.dot(tn) + (st.omega_pred[i] * ri + st.omega_pred[j] * rj);
         let tl = &cx.laws.tangential;
         kt = tl.stiffness(&pc.1, delta);
-        let (ft, sliding, lost) = tangential_force(hist, n, vt, cx.dt, kt, tl.friction(), fn_mag);
-        f += ft;
-        c = n.perp_dot(ft);
+        let (ft, sliding, lost) = tangential_spring(hist, vt, cx.dt, kt, tl.friction(), fn_mag);
+        f += ft * tn;
+        // n × (ft perp(n)) = ft
+        c = ft;
         if sliding {
             new_state = SLIDING;
             if ENERGY {
@@ -318,7 +322,7 @@ fn contact_kernel<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: 
     if ENERGY {
         en.delta2 += cx.laws.normal.energy_term(&pc.0, delta);
         if T::FRICTION {
-            en.spring2 += cx.laws.tangential.energy_term(kt, hist.length_squared());
+            en.spring2 += cx.laws.tangential.energy_term(kt, *hist * *hist);
         }
     }
     (f, c)
@@ -422,7 +426,7 @@ fn contacts_impl<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: b
     assert_eq!(out.len(), pairs.len());
     assert_eq!(state.len(), pairs.len());
     if T::FRICTION && hist.len() != pairs.len() {
-        hist.resize(pairs.len(), DVec2::ZERO);
+        hist.resize(pairs.len(), 0.0);
     }
     if ENERGY && grain_contact.len() != n {
         // first energy step: no contact force before it
@@ -481,8 +485,8 @@ fn contacts_impl<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: b
         // SAFETY: chunks cover disjoint row ranges, hence disjoint pair ranges
         let o = unsafe { out_p.slice(k0, k1) };
         let s = unsafe { state_p.slice(k0, k1) };
-        let mut dummy = DVec2::ZERO;
-        let h: &mut [DVec2] = if T::FRICTION {
+        let mut dummy = 0.0;
+        let h: &mut [f64] = if T::FRICTION {
             unsafe { hist_p.slice(k0, k1) }
         } else {
             &mut []
@@ -508,7 +512,7 @@ fn contacts_impl<N: NormalLaw, T: TangentialLaw, const ENERGY: bool, const LE: b
                 o[k] = PairForce::default();
                 s[k] = OPEN;
                 if T::FRICTION {
-                    h[k] = DVec2::ZERO;
+                    h[k] = 0.0;
                 }
             }
             for t in &touch[..m] {
@@ -858,9 +862,60 @@ mod tests {
                 let (i, j) = (p.i as usize, p.j as usize);
                 let d = st.min_image(st.pos[j] - st.pos[i]);
                 let delta = st.radius[i] + st.radius[j] - d.length();
-                0.5 * prm.kn * delta * delta + 0.5 * prm.kt * nl.hist[k].length_squared()
+                0.5 * prm.kn * delta * delta + 0.5 * prm.kt * nl.hist[k] * nl.hist[k]
             })
             .collect()
+    }
+
+    /// A list build carries each contact's spring so that its force is
+    /// unchanged, also for the pairs whose two slots swap order (the
+    /// scalar along `perp(n)` keeps its value: the spring vector and the
+    /// tangent both change sign): the forces and torques of a resting
+    /// patch with loaded springs, grain by grain, are the same before and
+    /// after a build that reverses the slot order along x.
+    #[test]
+    fn a_list_build_keeps_every_springs_force() {
+        let (mut st, mut nl, prm) = patch(3);
+        let mut m = model(&prm);
+        // mirror the patch in x: same pairs and distances, and the next
+        // build's cell sort reverses most rows
+        for k in 0..st.len() {
+            st.pos[k].x = (st.width - st.pos[k].x).rem_euclid(st.width);
+            st.vel[k] = DVec2::ZERO;
+            st.vel_pred[k] = DVec2::ZERO;
+            st.omega[k] = 0.0;
+            st.omega_pred[k] = 0.0;
+        }
+        compute_contacts(&mut st, &mut nl, &mut m, 1e-3);
+        // springs well inside the Coulomb cone, of both signs
+        let mut g = Lcg(5);
+        let mut loaded = 0;
+        for k in 0..nl.pairs.len() {
+            if nl.state[k] != OPEN {
+                nl.hist[k] = 1e-5 * g.next();
+                loaded += 1;
+            }
+        }
+        compute_contacts(&mut st, &mut nl, &mut m, 1e-3);
+        let by_id = |st: &GrainStore| {
+            let mut v = vec![(DVec2::ZERO, 0.0); st.len()];
+            for k in 0..st.len() {
+                v[st.id[k] as usize] = (st.force[k], st.torque[k]);
+            }
+            v
+        };
+        let before = by_id(&st);
+        let ids: Vec<u32> = st.id.clone();
+        nl.rebuild(&mut st);
+        assert_ne!(ids, st.id, "the build re-sorts the slots");
+        compute_contacts(&mut st, &mut nl, &mut m, 1e-3);
+        let after = by_id(&st);
+        assert!(loaded > 50, "{loaded} loaded springs");
+        let scale = prm.kt * 1e-5;
+        for (a, b) in before.iter().zip(&after) {
+            assert!((a.0 - b.0).length() <= 1e-9 * scale, "{a:?} against {b:?}");
+            assert!((a.1 - b.1).abs() <= 1e-9 * scale, "{a:?} against {b:?}");
+        }
     }
 
     /// The energy kernel's dissipation equals the sum over pairs of each

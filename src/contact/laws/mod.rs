@@ -25,7 +25,7 @@ pub mod hertz;
 pub mod linear;
 pub mod mindlin;
 
-pub use coulomb::{Coulomb, Frictionless, tangential_force};
+pub use coulomb::{Coulomb, Frictionless, tangential_force, tangential_spring};
 pub use hertz::Hertz;
 pub use linear::LinearDashpot;
 pub use mindlin::Mindlin;
