@@ -547,10 +547,14 @@ fn shear_cell_force_balance_and_outputs() {
         run: (warmup_strain: 4.0, steady: None, strain: 3.0),
         forcing: [BufferLayers(amplitude: 0.3, thickness: 5.0, sigma: 1.0)],
         observables: [
-            Rheology(every: 10, bin_width: 1.0, mu_c: Some(0.3)),
+            Rheology(every: 10, bin_width: 1.0, mu_c: Some(0.3), fit_margin: 1.0),
             ShearRateField(every: 20, bulk_margin: 5.0),
         ],
     )";
+    // fit_margin 1 d (default 2): in this 21 d gap Y comes down through 1
+    // 1.5–2.5 d from the walls' centre lines, at the default margin's edge —
+    // with it the crossings were missed on seeds 11 and 14 (either kernel,
+    // 2026-12-22), with 1 d found on seeds 11–15
     let sim = run_cell(src, Some(dir.clone()));
     let rh = sim.world.resource::<Rheology>();
     let r = rh.result();

@@ -74,12 +74,17 @@ fn default_cell_keeps_both_walls_loaded() {
     // the built-in default (600 grains) and the paper-size cell it reduces
     // (2000 grains; the default until 2026-12-22), buffers f̂_z = 0.25, on
     // a fixed, shortened protocol: the packing left the fixed bottom wall
-    // right after compression, so the first strain units are where it failed
-    for file in ["default.ron", "paper_cell.ron"] {
+    // right after compression, so the first strain units are where it failed.
+    // The stresses are compared over a measured span long enough for the
+    // packing's collective motion to average out: over 0.3 strain units the
+    // 600-grain cell's walls differed by 4.2 % (seed 1, 2026-12-22, the
+    // scalar-spring kernel; τ 0.32 against 0.46, still accelerating), over
+    // 1.0 by 0.2–0.8 % (seeds 1–3)
+    for (file, strain) in [("default.ron", 1.0), ("paper_cell.ron", 0.3)] {
         let mut s = scenario(file);
         s.run.steady = None;
         s.run.warmup_strain = 0.2;
-        s.run.strain = 0.3;
+        s.run.strain = strain;
         s.observables.clear();
         let m = run(&s);
         assert_eq!(m.status, "completed", "{file}");

@@ -244,7 +244,14 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 ));
                 let better = lin.as_ref().is_none_or(|l| f.chi2_dof < l.chi2_dof);
                 let inside = f.law.i0 > 1.01e-4 && f.law.i0 < 0.99e2;
-                if set.len() >= 4 && f.errors.iter().all(|e| e.is_finite()) && inside && better {
+                // three parameters: at least two degrees of freedom before
+                // its χ²/dof is compared with the line's (with one, the
+                // choice is a coin toss: the quick frictional series of 4
+                // points took μ_c = 0.185 ± 0.046 from it on 2026-12-22,
+                // against 0.250 ± 0.013 from the line and 0.264 from the
+                // Lees–Edwards series)
+                let dof_ok = set.len() >= 5;
+                if dof_ok && f.errors.iter().all(|e| e.is_finite()) && inside && better {
                     mu_c = f.law.mu_c;
                     mu_c_err = f.errors[0];
                     source = "mu_2 form";

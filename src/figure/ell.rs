@@ -73,7 +73,14 @@ pub fn make(opts: &FigureOptions) -> Result<FigureOutput, GrainsError> {
                 MARGIN,
             );
             let y_b = mean_in(&d.z, &a.y, &a.y_err, z_max);
-            let fit = if z0 < z1 { d.fit_ell(z_max) } else { None };
+            // ℓ is the bulk's below yield: fitted over the homogeneous
+            // region when Y crosses 1 on both sides, or when the bulk's Y_b
+            // is below 1 though the crossings lie in the buffers, outside
+            // the analysed region (the quick cells at f̂_z = 0.30, 0.45 on
+            // 2026-12-22: Y_b = 0.79, 0.72, no crossing within 2 d of the
+            // walls)
+            let below = z0 < z1 || (y_b.v.is_finite() && y_b.v < 1.0);
+            let fit = if below { d.fit_ell(z_max) } else { None };
             let (ell, ell_e, chi2) = fit.map_or((f64::NAN, f64::NAN, f64::NAN), |f| {
                 (f.ell, f.ell_err, f.chi2_dof)
             });
