@@ -327,12 +327,8 @@ fn rod_is_carried_by_the_plug_its_pull_makes() {
     let (series, force, speed) = (col("series"), col("F"), col("speed"));
     let (v, v_lab, v_lab_err) = (col("v"), col("v_lab"), col("v_lab_err"));
     let (balance, walls) = (col("drag_balance"), col("wall_balance"));
-    for k in 0..t.len() {
-        assert!(
-            (balance[k] - 1.0).abs() < 0.15,
-            "run {k}: drag/pull = {}",
-            balance[k]
-        );
+    for (k, b) in balance.iter().enumerate() {
+        assert!((b - 1.0).abs() < 0.15, "run {k}: drag/pull = {b}");
     }
     let of: Vec<usize> = (0..t.len()).filter(|&k| series[k] == 0.0).collect();
     assert_eq!(of.len(), 2);
