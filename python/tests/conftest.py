@@ -7,7 +7,16 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import signal
+
 import pytest
+
+# The Ctrl-C tests raise SIGINT in the main thread (`_thread.interrupt_main`),
+# which does nothing when SIGINT is ignored — as it is for a job started in
+# the background of a non-interactive shell (`pytest &` in a script): then
+# those runs complete, two tests fail and `Simulation.step(10**8)` runs on.
+# Python's own handler, whatever the runner inherited.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE / "data"
