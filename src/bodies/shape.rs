@@ -74,14 +74,7 @@ pub fn unrotate(r: DVec2, v: DVec2) -> DVec2 {
 pub type ShapeError = (String, String);
 
 fn positive(field: &str, v: f64) -> Result<(), ShapeError> {
-    if v.is_finite() && v > 0.0 && v.is_normal() {
-        Ok(())
-    } else {
-        Err((
-            field.into(),
-            format!("must be a finite number > 0, got {v}"),
-        ))
-    }
+    crate::scenario::check_positive(v).map_err(|m| (field.into(), m))
 }
 
 impl PartKind {

@@ -216,16 +216,8 @@ pub(crate) fn check_bodies(
         if !b.angular_velocity.is_finite() {
             return Err(err(&f("angular_velocity"), "must be finite".into()));
         }
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 && v.is_normal() {
-                Ok(())
-            } else {
-                Err(err(
-                    &f(field),
-                    format!("must be a finite number > 0, got {v}"),
-                ))
-            }
-        };
+        let positive =
+            |field: &str, v: f64| super::check_positive(v).map_err(|m| err(&f(field), m));
         if b.density.is_some() && b.mass.is_some() {
             return Err(err(
                 &f("mass"),

@@ -16,7 +16,7 @@ pub use fields::{ron_value, set_fields};
 pub use limits::{Estimate, GRID_CELL_CAP, LimitsSpec, estimate, loose_height};
 pub use locate::locate_field;
 pub use types::*;
-pub use validate::{Derived, derive};
+pub use validate::{Derived, check_positive, derive};
 
 use crate::error::{GrainsError, Position};
 use std::path::Path;

@@ -84,7 +84,7 @@ impl Ctx<'_> {
         } else if v.is_finite() && v > 0.0 {
             Err(self.subnormal(field, v))
         } else {
-            Err(self.err(field, format!("must be a finite number > 0, got {v}")))
+            check_positive(v).map_err(|m| self.err(field, m))
         }
     }
     fn non_negative(&self, field: &str, v: f64) -> Result<(), GrainsError> {
@@ -717,4 +717,16 @@ fn check_wall_profiles(c: &Ctx, s: &Scenario, frictional: bool) -> Result<(), Gr
         }
     }
     Ok(())
+}
+
+/// The rule every positive parameter of a scenario follows (a finite,
+/// normal number > 0): `Err` holds the message its field gets. Shared by
+/// the validation, the contact laws, the bodies' shapes and motions and the
+/// wall profiles, which each wrap it in their own positioned error.
+pub fn check_positive(v: f64) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 && v.is_normal() {
+        Ok(())
+    } else {
+        Err(format!("must be a finite number > 0, got {v}"))
+    }
 }

@@ -58,14 +58,7 @@ pub struct ProfileTouch {
 }
 
 fn finite_positive(field: &str, v: f64) -> Result<(), ProfileError> {
-    if v.is_finite() && v > 0.0 && v.is_normal() {
-        Ok(())
-    } else {
-        Err((
-            field.into(),
-            format!("must be a finite number > 0, got {v}"),
-        ))
-    }
+    crate::scenario::check_positive(v).map_err(|m| (field.into(), m))
 }
 
 /// The most segments a profile may have over the width (the candidate

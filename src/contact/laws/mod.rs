@@ -396,8 +396,9 @@ pub fn resolve(
 pub(crate) fn required(field: &'static str, v: Option<f64>, law: &str) -> Result<f64, LawError> {
     match v {
         None => Err((field, format!("the {law} law needs it"))),
-        Some(x) if x.is_finite() && x > 0.0 && x.is_normal() => Ok(x),
-        Some(x) => Err((field, format!("must be a finite number > 0, got {x}"))),
+        Some(x) => crate::scenario::check_positive(x)
+            .map(|()| x)
+            .map_err(|m| (field, m)),
     }
 }
 
